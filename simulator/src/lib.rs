@@ -6,7 +6,10 @@
 pub mod config;
 pub mod error;
 pub mod jet;
+pub mod radiometry;
 pub mod rng;
+pub mod camera;
+pub mod scene;
 pub mod spline;
 pub mod trajectory;
 

@@ -1,0 +1,305 @@
+//! Thermal scenes: objects (box, plane, sphere, cylinder, OBJ/PLY mesh) with poses and thermal
+//! materials, plus an environment (sky, ground, air, reflected ambient, atmospheric extinction).
+//! Scene files are TOML (`scenes/README.md`); `builtin:office` and `builtin:courtyard` are
+//! compiled in, and [`procedural`] generates randomised rooms.
+
+pub mod geometry;
+pub mod material;
+pub mod mesh;
+pub mod procedural;
+
+use crate::error::{Result, SimError};
+use geometry::{Accelerator, Hit, Primitive, Shape};
+use material::{Material, MaterialConfig};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Built-in scenes, by name.
+pub const BUILTIN: [(&str, &str); 2] = [("office", include_str!("../../../scenes/office.toml")), ("courtyard", include_str!("../../../scenes/courtyard.toml"))];
+
+/// `[environment]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentConfig {
+    /// Sky brightness temperature at the zenith, K.
+    #[serde(default = "default_sky_zenith")]
+    pub sky_zenith_k: f64,
+    /// Sky brightness temperature at the horizon, K.
+    #[serde(default = "default_sky_horizon")]
+    pub sky_horizon_k: f64,
+    /// Brightness temperature seen below the horizon when nothing is hit, K.
+    #[serde(default = "default_ground")]
+    pub ground_k: f64,
+    /// Air temperature (path radiance), K.
+    #[serde(default = "default_air")]
+    pub air_temperature_k: f64,
+    /// Reflected ambient temperature used for diffuse reflection in `environment` mode and at
+    /// the end of the bounce budget, K (default: the air temperature).
+    #[serde(default)]
+    pub reflected_temperature_k: Option<f64>,
+    /// Atmospheric extinction coefficient β, 1/m.
+    #[serde(default)]
+    pub extinction_per_m: f64,
+}
+
+fn default_sky_zenith() -> f64 {
+    235.0
+}
+fn default_sky_horizon() -> f64 {
+    265.0
+}
+fn default_ground() -> f64 {
+    285.0
+}
+fn default_air() -> f64 {
+    293.15
+}
+
+impl Default for EnvironmentConfig {
+    fn default() -> Self {
+        Self { sky_zenith_k: default_sky_zenith(), sky_horizon_k: default_sky_horizon(), ground_k: default_ground(), air_temperature_k: default_air(), reflected_temperature_k: None, extinction_per_m: 0.0 }
+    }
+}
+
+impl EnvironmentConfig {
+    /// Brightness temperature of the background in world direction `dir` (unit).
+    pub fn background_k(&self, dir: &Vector3<f64>) -> f64 {
+        if dir.z >= 0.0 {
+            // Sky: horizon→zenith with a (1 − sin e)^4 profile (warm haze near the horizon).
+            let w = (1.0 - dir.z).powi(4);
+            self.sky_zenith_k + (self.sky_horizon_k - self.sky_zenith_k) * w
+        } else {
+            self.ground_k
+        }
+    }
+
+    /// Reflected ambient temperature, K.
+    pub fn reflected_k(&self) -> f64 {
+        self.reflected_temperature_k.unwrap_or(self.air_temperature_k)
+    }
+}
+
+/// Shape kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapeKind {
+    /// Axis-aligned (in object frame) box centred at the origin, `size_m = [x, y, z]`.
+    Box,
+    /// Rectangle in the object xy plane centred at the origin, `size_m = [x, y]`.
+    Plane,
+    /// Sphere, `radius_m`.
+    Sphere,
+    /// Capped cylinder along object z centred at the origin, `radius_m`, `height_m`.
+    Cylinder,
+    /// Triangle mesh, `path` (.obj/.ply), scaled by `scale`.
+    Mesh,
+}
+
+/// `[[object]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectConfig {
+    /// Name (for errors and ground truth).
+    pub name: String,
+    /// Shape kind.
+    pub shape: ShapeKind,
+    /// Box/plane extents, m.
+    #[serde(default)]
+    pub size_m: Vec<f64>,
+    /// Sphere/cylinder radius, m.
+    #[serde(default)]
+    pub radius_m: f64,
+    /// Cylinder height, m.
+    #[serde(default)]
+    pub height_m: f64,
+    /// Mesh file (relative to the scene file).
+    #[serde(default)]
+    pub path: Option<std::path::PathBuf>,
+    /// Mesh scale.
+    #[serde(default = "unit_scale")]
+    pub scale: f64,
+    /// Position of the object origin in the world, m.
+    #[serde(default)]
+    pub position_m: [f64; 3],
+    /// Roll, pitch, yaw in degrees (R = Rz(yaw)·Ry(pitch)·Rx(roll)).
+    #[serde(default)]
+    pub rotation_deg: [f64; 3],
+    /// Thermal material.
+    pub material: MaterialConfig,
+}
+
+fn unit_scale() -> f64 {
+    1.0
+}
+
+/// A scene file.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Environment.
+    #[serde(default)]
+    pub environment: EnvironmentConfig,
+    /// Objects.
+    #[serde(default)]
+    pub object: Vec<ObjectConfig>,
+}
+
+/// An object ready for shading.
+pub struct SceneObject {
+    /// Name.
+    pub name: String,
+    /// Maps world points into the object frame.
+    pub object_from_world: Isometry3<f64>,
+    /// Material.
+    pub material: Material,
+}
+
+/// A loaded scene.
+pub struct Scene {
+    /// Environment.
+    pub environment: EnvironmentConfig,
+    /// Objects.
+    pub objects: Vec<SceneObject>,
+    accelerator: Accelerator,
+}
+
+fn box_triangles(size: [f64; 3]) -> Vec<[Vector3<f64>; 3]> {
+    let h = Vector3::from(size) * 0.5;
+    let c = |x: f64, y: f64, z: f64| Vector3::new(x * h.x, y * h.y, z * h.z);
+    let faces = [
+        [c(-1., -1., -1.), c(1., -1., -1.), c(1., 1., -1.), c(-1., 1., -1.)],
+        [c(-1., -1., 1.), c(1., -1., 1.), c(1., 1., 1.), c(-1., 1., 1.)],
+        [c(-1., -1., -1.), c(1., -1., -1.), c(1., -1., 1.), c(-1., -1., 1.)],
+        [c(-1., 1., -1.), c(1., 1., -1.), c(1., 1., 1.), c(-1., 1., 1.)],
+        [c(-1., -1., -1.), c(-1., 1., -1.), c(-1., 1., 1.), c(-1., -1., 1.)],
+        [c(1., -1., -1.), c(1., 1., -1.), c(1., 1., 1.), c(1., -1., 1.)],
+    ];
+    faces.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect()
+}
+
+fn triangle(a: Vector3<f64>, b: Vector3<f64>, c: Vector3<f64>) -> Option<Primitive> {
+    let (e1, e2) = (b - a, c - a);
+    let n = e1.cross(&e2);
+    let norm = n.norm();
+    (norm > 1e-14).then(|| Primitive::Triangle { v0: a, e1, e2, normal: n / norm })
+}
+
+impl Scene {
+    /// Loads `builtin:NAME` or a scene file path.
+    pub fn load(spec: &str, base_dir: &Path, seed: u64) -> Result<Self> {
+        if let Some(name) = spec.strip_prefix("builtin:") {
+            let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name) else {
+                let names: Vec<_> = BUILTIN.iter().map(|(n, _)| *n).collect();
+                return Err(SimError::config("scene.file", format!("unknown built-in scene {name:?} (have: {})", names.join(", "))));
+            };
+            let path = Path::new("scenes").join(format!("{name}.toml"));
+            let file: SceneFile = crate::config::parse_toml(&path, text)?;
+            return Self::build(&file, base_dir, seed).map_err(|e| crate::config::locate(e, &path, text));
+        }
+        let path = base_dir.join(spec);
+        if !path.exists() {
+            return Err(SimError::config("scene.file", format!("scene file not found: {}", path.display())));
+        }
+        let (file, text): (SceneFile, String) = crate::config::load_toml(&path)?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Self::build(&file, dir, seed).map_err(|e| crate::config::locate(e, &path, &text))
+    }
+
+    /// Builds a scene from its description.
+    pub fn build(file: &SceneFile, base_dir: &Path, seed: u64) -> Result<Self> {
+        let env = &file.environment;
+        for (key, v) in [("sky_zenith_k", env.sky_zenith_k), ("sky_horizon_k", env.sky_horizon_k), ("ground_k", env.ground_k), ("air_temperature_k", env.air_temperature_k), ("reflected_temperature_k", env.reflected_k())] {
+            if !(v >= 0.0 && v < 5000.0) {
+                return Err(SimError::config(format!("environment.{key}"), format!("must be in [0, 5000) K, found {v}")));
+            }
+        }
+        if !(env.extinction_per_m >= 0.0 && env.extinction_per_m.is_finite()) {
+            return Err(SimError::config("environment.extinction_per_m", "must be >= 0"));
+        }
+        let mut shapes = Vec::new();
+        let mut objects = Vec::new();
+        for (i, o) in file.object.iter().enumerate() {
+            let key = format!("object[{i}]");
+            let rotation = UnitQuaternion::from_euler_angles(o.rotation_deg[0].to_radians(), o.rotation_deg[1].to_radians(), o.rotation_deg[2].to_radians());
+            let world_from_object = Isometry3::from_parts(Translation3::from(Vector3::from(o.position_m)), rotation);
+            let id = i as u32;
+            let to_world = |p: Vector3<f64>| world_from_object.transform_point(&p.into()).coords;
+            let mut add_triangles = |tris: Vec<[Vector3<f64>; 3]>| {
+                for t in tris {
+                    if let Some(p) = triangle(to_world(t[0]), to_world(t[1]), to_world(t[2])) {
+                        shapes.push(Shape::new(p, id));
+                    }
+                }
+            };
+            let positive = |name: &str, v: f64| if v > 0.0 && v.is_finite() { Ok(()) } else { Err(SimError::config(format!("{key}.{name}"), format!("must be positive, found {v}"))) };
+            match o.shape {
+                ShapeKind::Box => {
+                    let [x, y, z] = <[f64; 3]>::try_from(o.size_m.as_slice()).map_err(|_| SimError::config(format!("{key}.size_m"), "a box needs size_m = [x, y, z]"))?;
+                    for v in [x, y, z] {
+                        positive("size_m", v)?;
+                    }
+                    add_triangles(box_triangles([x, y, z]));
+                }
+                ShapeKind::Plane => {
+                    let [x, y] = <[f64; 2]>::try_from(o.size_m.as_slice()).map_err(|_| SimError::config(format!("{key}.size_m"), "a plane needs size_m = [x, y]"))?;
+                    positive("size_m", x)?;
+                    positive("size_m", y)?;
+                    let c = |a: f64, b: f64| Vector3::new(a * x * 0.5, b * y * 0.5, 0.0);
+                    add_triangles(vec![[c(-1., -1.), c(1., -1.), c(1., 1.)], [c(-1., -1.), c(1., 1.), c(-1., 1.)]]);
+                }
+                ShapeKind::Sphere => {
+                    positive("radius_m", o.radius_m)?;
+                    shapes.push(Shape::new(Primitive::Sphere { center: Vector3::from(o.position_m), radius: o.radius_m }, id));
+                }
+                ShapeKind::Cylinder => {
+                    positive("radius_m", o.radius_m)?;
+                    positive("height_m", o.height_m)?;
+                    let axis = rotation * Vector3::z();
+                    let base = Vector3::from(o.position_m) - axis * (0.5 * o.height_m);
+                    shapes.push(Shape::new(Primitive::Cylinder { base, axis, radius: o.radius_m, height: o.height_m }, id));
+                }
+                ShapeKind::Mesh => {
+                    let Some(rel) = &o.path else { return Err(SimError::config(format!("{key}.path"), "a mesh needs a path")) };
+                    positive("scale", o.scale)?;
+                    let tris = mesh::load(&base_dir.join(rel), &format!("{key}.path"))?;
+                    add_triangles(tris.into_iter().map(|t| t.map(|v| v * o.scale)).collect());
+                }
+            }
+            let material = Material::new(&o.material, &format!("{key}.material"), base_dir, seed)?;
+            objects.push(SceneObject { name: o.name.clone(), object_from_world: world_from_object.inverse(), material });
+        }
+        Ok(Self { environment: env.clone(), objects, accelerator: Accelerator::new(shapes) })
+    }
+
+    /// Nearest surface along a ray.
+    #[inline]
+    pub fn intersect(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, t_min: f64) -> Option<Hit> {
+        self.accelerator.intersect(origin, dir, t_min)
+    }
+
+    /// The accelerator (tests compare it with brute force).
+    pub fn accelerator(&self) -> &Accelerator {
+        &self.accelerator
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_scenes_load_and_bvh_matches_brute_force() {
+        for (name, _) in BUILTIN {
+            let scene = Scene::load(&format!("builtin:{name}"), Path::new("."), 1).unwrap();
+            let stream = crate::rng::RandomStream::new(9, crate::rng::Stream::Hemisphere);
+            for i in 0..2000u64 {
+                let origin = Vector3::new(stream.uniform(6 * i) * 4.0 - 2.0, stream.uniform(6 * i + 1) * 4.0 - 2.0, stream.uniform(6 * i + 2) * 2.0 + 0.2);
+                let dir = Vector3::new(stream.normal(6 * i + 3), stream.normal(6 * i + 4), stream.normal(6 * i + 5)).normalize();
+                let a = scene.intersect(&origin, &dir, 1e-6);
+                let b = scene.accelerator().intersect_brute_force(&origin, &dir, 1e-6);
+                assert_eq!(a.map(|h| (h.t * 1e9).round()), b.map(|h| (h.t * 1e9).round()), "{name} ray {i}");
+            }
+        }
+    }
+}
