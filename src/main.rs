@@ -1,1 +1,118 @@
-fn main(){}
+//! `isotherm` command line.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use isotherm_sim::generate::{generate, GenerateOptions};
+use isotherm_sim::scenario::LoadedScenario;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// isotherm: thermal SLAM research toolkit.
+#[derive(Parser)]
+#[command(version, about)]
+struct Cli {
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a scenario and write a sequence directory.
+    Generate {
+        /// Scenario TOML file.
+        scenario: PathBuf,
+        /// Output directory (appears only when complete).
+        #[arg(long)]
+        out: PathBuf,
+        /// Override the scenario seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Limit the number of thermal frames.
+        #[arg(long)]
+        frames: Option<usize>,
+        /// Replace an existing non-empty output directory.
+        #[arg(long)]
+        force: bool,
+        /// Skip the ground-truth EXR images (bulk generation).
+        #[arg(long)]
+        no_ground_truth_images: bool,
+        /// Skip the ROS 2 bag.
+        #[arg(long)]
+        no_rosbag: bool,
+    },
+    /// Measure simulator throughput (median of runs; 1-thread baseline in the same run).
+    Bench {
+        /// Scenario TOML file.
+        #[arg(default_value = "scenarios/quickstart.toml")]
+        scenario: PathBuf,
+        /// Frames per run.
+        #[arg(long, default_value_t = 30)]
+        frames: usize,
+        /// Runs per configuration.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+    },
+}
+
+fn main() {
+    if let Err(error) = run() {
+        eprintln!("error: {error:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<()> {
+    let cli = Cli::parse();
+    if let Some(threads) = cli.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().context("configuring the thread pool")?;
+    }
+    match cli.command {
+        Command::Generate { scenario, out, seed, frames, force, no_ground_truth_images, no_rosbag } => {
+            let mut loaded = LoadedScenario::load(&scenario)?;
+            if no_ground_truth_images {
+                loaded.scenario.output.ground_truth_images = false;
+            }
+            if no_rosbag {
+                loaded.scenario.output.rosbag = false;
+            }
+            let bar = ProgressBar::new(0);
+            bar.set_style(ProgressStyle::with_template("{spinner} generating [{bar:40}] {pos}/{len} frames  {per_sec}  ETA {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+            let start = Instant::now();
+            let options = GenerateOptions { out, force, seed, frames };
+            let summary = generate(&loaded, &options, &|done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            let elapsed = start.elapsed().as_secs_f64();
+            println!(
+                "wrote {}: {} frames ({} frozen by {} NUC), {} depth frames, {} IMU samples in {:.1} s ({:.1} frames/s, {:.2} M primary rays/s)",
+                summary.out.display(),
+                summary.frames,
+                summary.nuc_frames,
+                summary.nuc_events,
+                summary.depth_frames,
+                summary.imu_samples,
+                elapsed,
+                summary.frames as f64 / elapsed,
+                summary.primary_rays as f64 / elapsed / 1e6
+            );
+        }
+        Command::Bench { scenario, frames, runs } => {
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            println!("| resolution | threads | frames/s (median of {runs}) | Mrays/s | runs (s) |\n|---|---|---|---|---|");
+            for (w, h) in [(320, 256), (640, 512)] {
+                for threads in [1, cores] {
+                    let r = isotherm::bench::run(&scenario, w, h, frames, runs, threads)?;
+                    let runs_s: Vec<String> = r.runs_s.iter().map(|t| format!("{t:.2}")).collect();
+                    println!("| {w}x{h} | {threads} | {:.2} | {:.2} | {} |", r.frames_per_s, r.rays_per_s / 1e6, runs_s.join(", "));
+                }
+            }
+        }
+    }
+    Ok(())
+}

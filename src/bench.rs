@@ -1,0 +1,54 @@
+//! `isotherm bench`: simulator throughput (frames/s and primary rays/s) on a scenario, median
+//! of several runs, with the same run at 1 thread as the baseline.
+
+use anyhow::{Context, Result};
+use isotherm_sim::generate::{generate, GenerateOptions};
+use isotherm_sim::scenario::LoadedScenario;
+use std::path::Path;
+use std::time::Instant;
+
+/// One measured configuration.
+#[derive(Debug, Clone)]
+pub struct BenchResult {
+    /// Label.
+    pub label: String,
+    /// Median frames per second.
+    pub frames_per_s: f64,
+    /// Median primary rays per second.
+    pub rays_per_s: f64,
+    /// All run times, s.
+    pub runs_s: Vec<f64>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Runs `scenario` `runs` times at `width`×`height` with `frames` frames and `threads` threads.
+pub fn run(scenario: &Path, width: usize, height: usize, frames: usize, runs: usize, threads: usize) -> Result<BenchResult> {
+    let mut loaded = LoadedScenario::load(scenario)?;
+    loaded.scenario.camera.width = width;
+    loaded.scenario.camera.height = height;
+    loaded.scenario.output.ground_truth_images = false;
+    loaded.scenario.output.rosbag = false;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("thread pool")?;
+    let out = std::env::temp_dir().join(format!("isotherm-bench-{}", std::process::id()));
+    let mut times = Vec::new();
+    let mut rays = Vec::new();
+    for _ in 0..runs.max(1) {
+        let options = GenerateOptions { out: out.clone(), force: true, seed: None, frames: Some(frames) };
+        let start = Instant::now();
+        let summary = pool.install(|| generate(&loaded, &options, &|_, _| {}))?;
+        let elapsed = start.elapsed().as_secs_f64();
+        times.push(elapsed);
+        rays.push(summary.primary_rays as f64 / elapsed);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    Ok(BenchResult { label: format!("{width}x{height}, {threads} thread(s)"), frames_per_s: frames as f64 / median(times.clone()), rays_per_s: median(rays), runs_s: times })
+}
