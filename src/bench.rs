@@ -50,5 +50,10 @@ pub fn run(scenario: &Path, width: usize, height: usize, frames: usize, runs: us
         rays.push(summary.primary_rays as f64 / elapsed);
         let _ = std::fs::remove_dir_all(&out);
     }
-    Ok(BenchResult { label: format!("{width}x{height}, {threads} thread(s)"), frames_per_s: frames as f64 / median(times.clone()), rays_per_s: median(rays), runs_s: times })
+    Ok(BenchResult {
+        label: format!("{width}x{height}, {threads} thread(s)"),
+        frames_per_s: frames as f64 / median(times.clone()),
+        rays_per_s: median(rays),
+        runs_s: times,
+    })
 }

@@ -44,6 +44,15 @@ enum Command {
         #[arg(long)]
         no_rosbag: bool,
     },
+    /// Print the band radiance L(T) (W·m⁻²·sr⁻¹) and dL/dT of blackbody temperatures (K).
+    Radiance {
+        /// Temperatures, K.
+        #[arg(required = true)]
+        temperatures_k: Vec<f64>,
+        /// Flat band lower and upper wavelength, µm.
+        #[arg(long, num_args = 2, default_values_t = [8.0, 14.0])]
+        band_um: Vec<f64>,
+    },
     /// Measure simulator throughput (median of runs; 1-thread baseline in the same run).
     Bench {
         /// Scenario TOML file.
@@ -80,7 +89,11 @@ fn run() -> Result<()> {
                 loaded.scenario.output.rosbag = false;
             }
             let bar = ProgressBar::new(0);
-            bar.set_style(ProgressStyle::with_template("{spinner} generating [{bar:40}] {pos}/{len} frames  {per_sec}  ETA {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+            bar.set_style(
+                ProgressStyle::with_template("{spinner} generating [{bar:40}] {pos}/{len} frames  {per_sec}  ETA {eta}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+            );
             let start = Instant::now();
             let options = GenerateOptions { out, force, seed, frames };
             let summary = generate(&loaded, &options, &|done, total| {
@@ -101,6 +114,17 @@ fn run() -> Result<()> {
                 summary.frames as f64 / elapsed,
                 summary.primary_rays as f64 / elapsed / 1e6
             );
+        }
+        Command::Radiance { temperatures_k, band_um } => {
+            let band = isotherm_sim::radiometry::BandRadiance::new(&isotherm_sim::radiometry::BandConfig {
+                band_um: [band_um[0], band_um[1]],
+                response: Vec::new(),
+            });
+            for t in temperatures_k {
+                anyhow::ensure!(t > 0.0 && t.is_finite(), "temperature must be positive, found {t}");
+                let (l, dl) = band.radiance_and_derivative(t);
+                println!("{t} {l:.12e} {dl:.12e}");
+            }
         }
         Command::Bench { scenario, frames, runs } => {
             let cores = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -130,7 +130,15 @@ impl BagWriter {
             .compression(None)
             .create(BufWriter::new(file))
             .map_err(|e| bag_error(&mcap_path, e))?;
-        Ok(Self { dir: dir.to_path_buf(), mcap_path, writer, schemas: BTreeMap::new(), topics: BTreeMap::new(), first_ns: None, last_ns: 0 })
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            mcap_path,
+            writer,
+            schemas: BTreeMap::new(),
+            topics: BTreeMap::new(),
+            first_ns: None,
+            last_ns: 0,
+        })
     }
 
     fn channel(&mut self, topic: &str, message_type: MessageType, static_qos: bool) -> Result<u16> {
@@ -150,10 +158,7 @@ impl BagWriter {
         };
         let mut metadata = BTreeMap::new();
         metadata.insert("offered_qos_profiles".to_owned(), qos_profile(static_qos));
-        let channel_id = self
-            .writer
-            .add_channel(schema_id, topic, "cdr", &metadata)
-            .map_err(|e| bag_error(&self.mcap_path, e))?;
+        let channel_id = self.writer.add_channel(schema_id, topic, "cdr", &metadata).map_err(|e| bag_error(&self.mcap_path, e))?;
         self.topics.insert(topic.to_owned(), TopicState { channel_id, message_type, count: 0, static_qos });
         Ok(channel_id)
     }
@@ -177,12 +182,26 @@ impl BagWriter {
     pub fn write_mono16(&mut self, topic: &str, frame_id: &str, timestamp_ns: i64, image: &GrayImageU16) -> Result<()> {
         let data: Vec<u8> = image.data.iter().flat_map(|v| v.to_le_bytes()).collect();
         let mut w = CdrWriter::new();
-        w.header(timestamp_ns, frame_id).u32(image.height as u32).u32(image.width as u32).string("mono16").u8(0).u32(image.width as u32 * 2).bytes(&data);
+        w.header(timestamp_ns, frame_id)
+            .u32(image.height as u32)
+            .u32(image.width as u32)
+            .string("mono16")
+            .u8(0)
+            .u32(image.width as u32 * 2)
+            .bytes(&data);
         self.write(topic, MessageType::Image, timestamp_ns, &w.finish(), false)
     }
 
     /// Writes a `sensor_msgs/Image` with `32FC1` samples (little-endian).
-    pub fn write_float_image(&mut self, topic: &str, frame_id: &str, timestamp_ns: i64, width: usize, height: usize, values: &[f32]) -> Result<()> {
+    pub fn write_float_image(
+        &mut self,
+        topic: &str,
+        frame_id: &str,
+        timestamp_ns: i64,
+        width: usize,
+        height: usize,
+        values: &[f32],
+    ) -> Result<()> {
         let data: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
         let mut w = CdrWriter::new();
         w.header(timestamp_ns, frame_id).u32(height as u32).u32(width as u32).string("32FC1").u8(0).u32(width as u32 * 4).bytes(&data);

@@ -92,11 +92,7 @@ pub fn write_exr(path: &Path, image: &GrayImageF32) -> Result<()> {
         AnyChannels::sort(SmallVec::from_vec(vec![channel])),
     );
     let tmp = crate::atomic::tmp_path(path);
-    Image::from_layer(layer)
-        .write()
-        .non_parallel()
-        .to_file(&tmp)
-        .map_err(|e| image_error(path, e))?;
+    Image::from_layer(layer).write().non_parallel().to_file(&tmp).map_err(|e| image_error(path, e))?;
     std::fs::rename(&tmp, path).map_err(|e| crate::Error::io(path, e))
 }
 
@@ -104,11 +100,7 @@ pub fn write_exr(path: &Path, image: &GrayImageF32) -> Result<()> {
 pub fn read_exr(path: &Path) -> Result<GrayImageF32> {
     let image = exr::prelude::read_first_flat_layer_from_file(path).map_err(|e| image_error(path, e))?;
     let layer = image.layer_data;
-    let channel = layer
-        .channel_data
-        .list
-        .first()
-        .ok_or_else(|| image_error(path, "no channels"))?;
+    let channel = layer.channel_data.list.first().ok_or_else(|| image_error(path, "no channels"))?;
     let data = match &channel.sample_data {
         exr::prelude::FlatSamples::F32(v) => v.clone(),
         exr::prelude::FlatSamples::F16(v) => v.iter().map(|h| h.to_f32()).collect(),

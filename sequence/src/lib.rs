@@ -22,7 +22,7 @@ pub mod manifest;
 pub mod records;
 pub mod sequence;
 
-pub use calibration::{CameraCalibration, Calibration, DepthCalibration, ImuCalibration, Radiometry, ThermalCalibration};
+pub use calibration::{Calibration, CameraCalibration, DepthCalibration, ImuCalibration, Radiometry, ThermalCalibration};
 pub use error::{Error, Result};
 pub use image_io::{GrayImageF32, GrayImageU16};
 pub use manifest::Manifest;

@@ -134,10 +134,7 @@ fn parse_f64s(path: &Path, line: usize, fields: &[String], count: usize) -> Resu
     fields
         .iter()
         .map(|f| {
-            f.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| Error::parse(path, line, format!("not a finite number: {f:?}")))
+            f.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| Error::parse(path, line, format!("not a finite number: {f:?}")))
         })
         .collect()
 }
@@ -156,7 +153,13 @@ pub fn write_tum(path: &Path, poses: &[StampedPose]) -> Result<()> {
             out,
             "{} {:.9} {:.9} {:.9} {:.12} {:.12} {:.12} {:.12}",
             format_seconds(p.timestamp_ns),
-            t.x, t.y, t.z, q.i, q.j, q.k, q.w
+            t.x,
+            t.y,
+            t.z,
+            q.i,
+            q.j,
+            q.k,
+            q.w
         );
     }
     crate::atomic::write_file(path, out.as_bytes())
@@ -169,15 +172,10 @@ pub fn read_tum(path: &Path) -> Result<Vec<StampedPose>> {
         if fields.len() != 8 {
             return Err(Error::parse(path, line, format!("expected 8 columns, found {}", fields.len())));
         }
-        let timestamp_ns = parse_seconds(&fields[0])
-            .ok_or_else(|| Error::parse(path, line, format!("bad timestamp {:?}", fields[0])))?;
+        let timestamp_ns = parse_seconds(&fields[0]).ok_or_else(|| Error::parse(path, line, format!("bad timestamp {:?}", fields[0])))?;
         let v = parse_f64s(path, line, &fields[1..], 7)?;
-        let rotation = quaternion_from_wxyz(v[6], v[3], v[4], v[5])
-            .ok_or_else(|| Error::parse(path, line, "zero quaternion"))?;
-        poses.push(StampedPose {
-            timestamp_ns,
-            pose: Isometry3::from_parts(Translation3::new(v[0], v[1], v[2]), rotation),
-        });
+        let rotation = quaternion_from_wxyz(v[6], v[3], v[4], v[5]).ok_or_else(|| Error::parse(path, line, "zero quaternion"))?;
+        poses.push(StampedPose { timestamp_ns, pose: Isometry3::from_parts(Translation3::new(v[0], v[1], v[2]), rotation) });
     }
     Ok(poses)
 }
@@ -204,11 +202,7 @@ pub fn read_imu_csv(path: &Path) -> Result<Vec<ImuSample>> {
             }
             let timestamp_ns = parse_i64(path, line, &fields[0])?;
             let v = parse_f64s(path, line, &fields[1..], 6)?;
-            Ok(ImuSample {
-                timestamp_ns,
-                gyro_rad_s: Vector3::new(v[0], v[1], v[2]),
-                accel_m_s2: Vector3::new(v[3], v[4], v[5]),
-            })
+            Ok(ImuSample { timestamp_ns, gyro_rad_s: Vector3::new(v[0], v[1], v[2]), accel_m_s2: Vector3::new(v[3], v[4], v[5]) })
         })
         .collect()
 }
@@ -241,8 +235,7 @@ pub fn read_body_csv(path: &Path) -> Result<Vec<BodyState>> {
             }
             let timestamp_ns = parse_i64(path, line, &fields[0])?;
             let v = parse_f64s(path, line, &fields[1..], 16)?;
-            let rotation = quaternion_from_wxyz(v[3], v[4], v[5], v[6])
-                .ok_or_else(|| Error::parse(path, line, "zero quaternion"))?;
+            let rotation = quaternion_from_wxyz(v[3], v[4], v[5], v[6]).ok_or_else(|| Error::parse(path, line, "zero quaternion"))?;
             Ok(BodyState {
                 timestamp_ns,
                 world_from_body: Isometry3::from_parts(Translation3::new(v[0], v[1], v[2]), rotation),
@@ -353,10 +346,7 @@ mod tests {
     fn tum_and_imu_round_trip() {
         let dir = std::env::temp_dir().join(format!("isotherm-records-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let pose = Isometry3::from_parts(
-            Translation3::new(1.0, -2.0, 0.5),
-            UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
-        );
+        let pose = Isometry3::from_parts(Translation3::new(1.0, -2.0, 0.5), UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3));
         let poses = vec![StampedPose { timestamp_ns: 33_333_333, pose }];
         write_tum(&dir.join("a.tum"), &poses).unwrap();
         let back = read_tum(&dir.join("a.tum")).unwrap();

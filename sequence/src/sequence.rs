@@ -2,7 +2,9 @@
 
 use crate::layout::*;
 use crate::records::{read_body_csv, read_depth_frames_csv, read_frames_csv, read_imu_csv, read_tum};
-use crate::{BodyState, Calibration, DepthFrameRecord, Error, FrameRecord, GrayImageF32, GrayImageU16, ImuSample, Manifest, Result, StampedPose};
+use crate::{
+    BodyState, Calibration, DepthFrameRecord, Error, FrameRecord, GrayImageF32, GrayImageU16, ImuSample, Manifest, Result, StampedPose,
+};
 use std::path::{Path, PathBuf};
 
 /// A sequence on disk. Ground-truth fields are empty for real recordings.

@@ -29,7 +29,7 @@ fn line_of(text: &str, offset: usize) -> usize {
 /// Fills in the file and line of a [`SimError::Config`] from the source text.
 pub fn locate(error: SimError, path: &Path, text: &str) -> SimError {
     match error {
-        SimError::Config { key, message, line, .. } => {
+        SimError::Config { key, message, line, file } if file.as_os_str().is_empty() => {
             let found = line.or_else(|| find_key_line(text, &key));
             SimError::Config { file: path.to_path_buf(), line: found, key, message }
         }

@@ -59,7 +59,15 @@ fn d_disc() -> f64 {
 
 impl Default for DepthConfig {
     fn default() -> Self {
-        Self { enabled: true, noise_a_m: d_a(), noise_b_per_m: d_b(), min_range_m: d_min(), max_range_m: d_max(), max_incidence_deg: d_incidence(), discontinuity_rel: d_disc() }
+        Self {
+            enabled: true,
+            noise_a_m: d_a(),
+            noise_b_per_m: d_b(),
+            min_range_m: d_min(),
+            max_range_m: d_max(),
+            max_incidence_deg: d_incidence(),
+            discontinuity_rel: d_disc(),
+        }
     }
 }
 
@@ -80,7 +88,15 @@ impl DepthConfig {
 }
 
 /// Converts exact depth into the measured 16-bit image.
-pub fn measure(config: &DepthConfig, exact_z_m: &[f32], cos_incidence: &[f32], width: usize, seed: u64, frame: u64, units_per_m: f64) -> Vec<u16> {
+pub fn measure(
+    config: &DepthConfig,
+    exact_z_m: &[f32],
+    cos_incidence: &[f32],
+    width: usize,
+    seed: u64,
+    frame: u64,
+    units_per_m: f64,
+) -> Vec<u16> {
     let stream = RandomStream::new(seed, Stream::DepthNoise).substream(frame);
     let min_cos = config.max_incidence_deg.to_radians().cos();
     let height = exact_z_m.len() / width;
@@ -91,7 +107,8 @@ pub fn measure(config: &DepthConfig, exact_z_m: &[f32], cos_incidence: &[f32], w
                 return 0;
             }
             let (x, y) = (i % width, i / width);
-            let neighbours = [(x > 0).then(|| i - 1), (x + 1 < width).then(|| i + 1), (y > 0).then(|| i - width), (y + 1 < height).then(|| i + width)];
+            let neighbours =
+                [(x > 0).then(|| i - 1), (x + 1 < width).then(|| i + 1), (y > 0).then(|| i - width), (y + 1 < height).then(|| i + width)];
             let jump = neighbours.iter().flatten().any(|&j| {
                 let zj = f64::from(exact_z_m[j]);
                 !zj.is_finite() || (zj - z).abs() > config.discontinuity_rel * z

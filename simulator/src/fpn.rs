@@ -55,7 +55,14 @@ fn d_gain() -> f64 {
 
 impl Default for FpnConfig {
     fn default() -> Self {
-        Self { column_counts_per_k: d_col(), shading_counts_per_k: d_shade(), pixel_counts_per_k: d_pix(), global_counts_per_k: d_global(), residual_counts: d_residual(), gain_sigma: d_gain() }
+        Self {
+            column_counts_per_k: d_col(),
+            shading_counts_per_k: d_shade(),
+            pixel_counts_per_k: d_pix(),
+            global_counts_per_k: d_global(),
+            residual_counts: d_residual(),
+            gain_sigma: d_gain(),
+        }
     }
 }
 
@@ -78,7 +85,14 @@ impl FixedPatternNoise {
         let gain_stream = RandomStream::new(seed, Stream::FpnGain);
         let shading_stream = RandomStream::new(seed, Stream::FpnShading);
         let modes: Vec<[f64; 4]> = (0..6u64)
-            .map(|k| [1.0 + (shading_stream.uniform(4 * k) * 2.0).floor(), 1.0 + (shading_stream.uniform(4 * k + 1) * 2.0).floor(), std::f64::consts::TAU * shading_stream.uniform(4 * k + 2), shading_stream.normal(4 * k + 3)])
+            .map(|k| {
+                [
+                    1.0 + (shading_stream.uniform(4 * k) * 2.0).floor(),
+                    1.0 + (shading_stream.uniform(4 * k + 1) * 2.0).floor(),
+                    std::f64::consts::TAU * shading_stream.uniform(4 * k + 2),
+                    shading_stream.normal(4 * k + 3),
+                ]
+            })
             .collect();
         let shading_raw: Vec<f64> = (0..width * height)
             .map(|i| {
@@ -93,7 +107,10 @@ impl FixedPatternNoise {
         let drift_pattern = (0..width * height)
             .map(|i| {
                 let x = i % width;
-                config.column_counts_per_k * column.normal(x as u64) + config.shading_counts_per_k * (shading_raw[i] - mean) / rms + config.pixel_counts_per_k * pixel.normal(i as u64) + config.global_counts_per_k
+                config.column_counts_per_k * column.normal(x as u64)
+                    + config.shading_counts_per_k * (shading_raw[i] - mean) / rms
+                    + config.pixel_counts_per_k * pixel.normal(i as u64)
+                    + config.global_counts_per_k
             })
             .collect();
         let gain = (0..width * height).map(|i| 1.0 + config.gain_sigma * gain_stream.normal(i as u64)).collect();
@@ -103,6 +120,8 @@ impl FixedPatternNoise {
     /// Offsets in counts, `drift_k` after shutter correction number `nuc_index`.
     pub fn offsets(&self, drift_k: f64, nuc_index: u64) -> Vec<f64> {
         let residual = self.residual.substream(nuc_index);
-        (0..self.width * self.height).map(|i| self.config.residual_counts * residual.normal(i as u64) + drift_k * self.drift_pattern[i]).collect()
+        (0..self.width * self.height)
+            .map(|i| self.config.residual_counts * residual.normal(i as u64) + drift_k * self.drift_pattern[i])
+            .collect()
     }
 }

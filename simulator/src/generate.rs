@@ -24,8 +24,11 @@ use isotherm_sequence::bag::{BagWriter, StaticTransform};
 use isotherm_sequence::calibration::pose_to_matrix;
 use isotherm_sequence::layout::*;
 use isotherm_sequence::manifest::{Counts, Generator};
-use isotherm_sequence::{image_io, records, Calibration, CameraCalibration, DepthCalibration, FrameRecord, GrayImageF32, GrayImageU16, ImuCalibration, Manifest, Pose, StampedPose, ThermalCalibration};
 use isotherm_sequence::{atomic::StagingDir, DepthFrameRecord};
+use isotherm_sequence::{
+    image_io, records, Calibration, CameraCalibration, DepthCalibration, FrameRecord, GrayImageF32, GrayImageU16, ImuCalibration, Manifest,
+    Pose, StampedPose, ThermalCalibration,
+};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -68,7 +71,11 @@ pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
 
 /// Generator name/version/git hash.
 pub fn generator() -> Generator {
-    Generator { name: "isotherm".into(), version: env!("CARGO_PKG_VERSION").into(), git_hash: option_env!("ISOTHERM_GIT_HASH").unwrap_or("unknown").into() }
+    Generator {
+        name: "isotherm".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        git_hash: option_env!("ISOTHERM_GIT_HASH").unwrap_or("unknown").into(),
+    }
 }
 
 struct CameraRig<'a> {
@@ -181,7 +188,11 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
     let staging = StagingDir::create(&options.out, options.force)?;
     let dir = staging.path().to_path_buf();
     let mut summary = GenerateSummary { out: options.out.clone(), ..Default::default() };
-    let mut bag = if scenario.output.rosbag { Some(BagWriter::create(&dir.join(ROSBAG_DIR), &scenario.name.replace(|ch: char| !ch.is_ascii_alphanumeric(), "_"))?) } else { None };
+    let mut bag = if scenario.output.rosbag {
+        Some(BagWriter::create(&dir.join(ROSBAG_DIR), &scenario.name.replace(|ch: char| !ch.is_ascii_alphanumeric(), "_"))?)
+    } else {
+        None
+    };
 
     let imu = scenario.imu.enabled.then(|| crate::imu::simulate(&scenario.imu, &trajectory, scenario.duration_s, scenario.seed));
     if let Some(sim) = &imu {
@@ -203,7 +214,8 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
         Ok(())
     };
     if let Some(bag) = bag.as_mut() {
-        let mut transforms = vec![StaticTransform { parent: "imu0".into(), child: "cam0".into(), parent_from_child: camera_from_imu.inverse() }];
+        let mut transforms =
+            vec![StaticTransform { parent: "imu0".into(), child: "cam0".into(), parent_from_child: camera_from_imu.inverse() }];
         if scenario.depth.enabled {
             transforms.push(StaticTransform { parent: "cam0".into(), child: "depth0".into(), parent_from_child: Pose::identity() });
         }
@@ -307,7 +319,10 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
                         PixelDefect::Dead => 0,
                         defect => {
                             let hot = if defect == PixelDefect::Hot { noise.hot_offset_counts() } else { 0.0 };
-                            let value = fpn.gain[i] * (adc.gain * signal[i] + adc.offset) + offsets[i] + noise_counts_per_k * noise.kelvin(k as u64, i, i / w, n_pixels) + hot;
+                            let value = fpn.gain[i] * (adc.gain * signal[i] + adc.offset)
+                                + offsets[i]
+                                + noise_counts_per_k * noise.kelvin(k as u64, i, i / w, n_pixels)
+                                + hot;
                             adc.quantise(value)
                         }
                     })
@@ -323,7 +338,14 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
             if let Some(agc_image) = agc(c.adc.agc, &raw.data, adc.max_count as u16) {
                 image_io::write_png8(&dir.join(CAM0_AGC_DIR).join(&filename), w, h, &agc_image)?;
             }
-            frames.push(FrameRecord { index: k, timestamp_ns: stamp_ns, first_row_ns: to_ns(t_k - timeshift_s), line_time_ns: to_ns(m.line_time_s), nuc: frozen, filename: filename.clone() });
+            frames.push(FrameRecord {
+                index: k,
+                timestamp_ns: stamp_ns,
+                first_row_ns: to_ns(t_k - timeshift_s),
+                line_time_ns: to_ns(m.line_time_s),
+                nuc: frozen,
+                filename: filename.clone(),
+            });
             let mid_pose = trajectory.pose(t_mid);
             gt_poses.push(StampedPose { timestamp_ns: stamp_ns, pose: mid_pose });
             let (exact_z, cos_incidence) = rig.render_depth(&mid_pose, t_mid);
@@ -334,14 +356,22 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
                 let sharp = rig.render_rolling(&readout, render_index);
                 render_index += 1;
                 summary.primary_rays += (n_pixels * rig.rays.samples_per_pixel) as u64;
-                for (folder, data) in [(GT_RADIANCE_DIR, sharp), (GT_SIGNAL_DIR, signal.iter().map(|&v| v as f32).collect()), (GT_FPN_DIR, offsets.iter().map(|&v| v as f32).collect()), (GT_DEPTH_DIR, exact_z.iter().map(|&z| if z.is_finite() { z } else { 0.0 }).collect())] {
+                for (folder, data) in [
+                    (GT_RADIANCE_DIR, sharp),
+                    (GT_SIGNAL_DIR, signal.iter().map(|&v| v as f32).collect()),
+                    (GT_FPN_DIR, offsets.iter().map(|&v| v as f32).collect()),
+                    (GT_DEPTH_DIR, exact_z.iter().map(|&z| if z.is_finite() { z } else { 0.0 }).collect()),
+                ] {
                     if folder == GT_DEPTH_DIR && !scenario.depth.enabled {
                         continue;
                     }
                     image_io::write_exr(&dir.join(folder).join(&exr_name), &GrayImageF32 { width: w, height: h, data })?;
                 }
             }
-            let depth_image = scenario.depth.enabled.then(|| crate::depth::measure(&scenario.depth, &exact_z, &cos_incidence, w, scenario.seed, k as u64, DEPTH_UNITS_PER_M));
+            let depth_image = scenario
+                .depth
+                .enabled
+                .then(|| crate::depth::measure(&scenario.depth, &exact_z, &cos_incidence, w, scenario.seed, k as u64, DEPTH_UNITS_PER_M));
             if let Some(depth) = &depth_image {
                 image_io::write_png16(&dir.join(DEPTH0_DIR).join(&filename), &GrayImageU16 { width: w, height: h, data: depth.clone() })?;
                 depth_frames.push(DepthFrameRecord { index: k, timestamp_ns: stamp_ns, filename: filename.clone() });
@@ -351,7 +381,8 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
                 bag.write_mono16("/cam0/image_raw", "cam0", stamp_ns, &raw)?;
                 bag.write_camera_info("/cam0/camera_info", "cam0", stamp_ns, &cam_calibration)?;
                 if let Some(depth) = &depth_image {
-                    let metres: Vec<f32> = depth.iter().map(|&d| if d == 0 { f32::NAN } else { (f64::from(d) / DEPTH_UNITS_PER_M) as f32 }).collect();
+                    let metres: Vec<f32> =
+                        depth.iter().map(|&d| if d == 0 { f32::NAN } else { (f64::from(d) / DEPTH_UNITS_PER_M) as f32 }).collect();
                     bag.write_float_image("/depth0/image", "depth0", stamp_ns, w, h, &metres)?;
                 }
                 bag.write_pose("/groundtruth/pose", "world", stamp_ns, &mid_pose)?;
@@ -378,7 +409,13 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
     Ok(summary)
 }
 
-fn write_metadata(dir: &Path, scenario: &Scenario, loaded: &LoadedScenario, summary: &GenerateSummary, camera: Option<CameraCalibration>) -> Result<()> {
+fn write_metadata(
+    dir: &Path,
+    scenario: &Scenario,
+    loaded: &LoadedScenario,
+    summary: &GenerateSummary,
+    camera: Option<CameraCalibration>,
+) -> Result<()> {
     let camera = camera.unwrap_or_else(|| CameraCalibration {
         camera_model: "pinhole".into(),
         intrinsics: [1.0, 1.0, 0.0, 0.0],
@@ -388,7 +425,18 @@ fn write_metadata(dir: &Path, scenario: &Scenario, loaded: &LoadedScenario, summ
         t_cam_imu: pose_to_matrix(&scenario.imu.camera_from_imu()),
         timeshift_cam_imu: scenario.imu.timeshift_cam_imu_s,
         rostopic: "/cam0/image_raw".into(),
-        thermal: ThermalCalibration { tau_s: 0.0, line_time_s: 0.0, pixel_time_s: 0.0, frame_rate_hz: 0.0, adc_bits: 0, counts_per_radiance: 0.0, counts_offset: 0.0, radiometry: isotherm_sequence::Radiometry { r: 0.0, b: 0.0, f: 0.0, o: 0.0 }, netd_k: 0.0, band_um: [0.0, 0.0] },
+        thermal: ThermalCalibration {
+            tau_s: 0.0,
+            line_time_s: 0.0,
+            pixel_time_s: 0.0,
+            frame_rate_hz: 0.0,
+            adc_bits: 0,
+            counts_per_radiance: 0.0,
+            counts_offset: 0.0,
+            radiometry: isotherm_sequence::Radiometry { r: 0.0, b: 0.0, f: 0.0, o: 0.0 },
+            netd_k: 0.0,
+            band_um: [0.0, 0.0],
+        },
     });
     let imu = &scenario.imu;
     let calibration = Calibration {
@@ -429,7 +477,13 @@ fn write_metadata(dir: &Path, scenario: &Scenario, loaded: &LoadedScenario, summ
         seed: scenario.seed,
         duration_s: scenario.duration_s,
         sensors,
-        counts: Counts { frames: summary.frames, nuc_frames: summary.nuc_frames, nuc_events: summary.nuc_events, depth_frames: summary.depth_frames, imu_samples: summary.imu_samples },
+        counts: Counts {
+            frames: summary.frames,
+            nuc_frames: summary.nuc_frames,
+            nuc_events: summary.nuc_events,
+            depth_frames: summary.depth_frames,
+            imu_samples: summary.imu_samples,
+        },
         ground_truth_images: scenario.output.ground_truth_images && scenario.camera.enabled,
         rosbag: scenario.output.rosbag,
         scenario: resolved,

@@ -111,7 +111,12 @@ impl ImuConfig {
         if !(self.rate_hz > 0.0 && self.rate_hz <= 10_000.0) {
             return Err(SimError::config("imu.rate_hz", format!("must be in (0, 10000], found {}", self.rate_hz)));
         }
-        for (k, v) in [("gyroscope_noise_density", self.gyroscope_noise_density), ("gyroscope_random_walk", self.gyroscope_random_walk), ("accelerometer_noise_density", self.accelerometer_noise_density), ("accelerometer_random_walk", self.accelerometer_random_walk)] {
+        for (k, v) in [
+            ("gyroscope_noise_density", self.gyroscope_noise_density),
+            ("gyroscope_random_walk", self.gyroscope_random_walk),
+            ("accelerometer_noise_density", self.accelerometer_noise_density),
+            ("accelerometer_random_walk", self.accelerometer_random_walk),
+        ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(SimError::config(format!("imu.{k}"), format!("must be >= 0, found {v}")));
             }
@@ -126,7 +131,10 @@ impl ImuConfig {
     /// camera_from_imu as an isometry.
     pub fn camera_from_imu(&self) -> Pose {
         let r = Matrix3::from_fn(|i, j| self.camera_from_imu_rotation[i][j]);
-        Pose::from_parts(Translation3::from(Vector3::from(self.imu_in_camera_m)), UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)))
+        Pose::from_parts(
+            Translation3::from(Vector3::from(self.imu_in_camera_m)),
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
+        )
     }
 }
 
@@ -153,8 +161,13 @@ pub fn simulate(config: &ImuConfig, trajectory: &Trajectory, duration_s: f64, se
     let lever_in_camera = camera_from_imu.translation.vector;
     let gravity = Vector3::new(0.0, 0.0, -GRAVITY_M_S2);
     let streams = [Stream::GyroWhite, Stream::GyroBias, Stream::AccelWhite, Stream::AccelBias].map(|s| RandomStream::new(seed, s));
-    let draw = |s: RandomStream, k: usize| Vector3::new(s.substream(0).normal(k as u64), s.substream(1).normal(k as u64), s.substream(2).normal(k as u64));
-    let (gyro_m, accel_m) = (error_matrix(config.gyroscope_scale, config.gyroscope_misalignment), error_matrix(config.accelerometer_scale, config.accelerometer_misalignment));
+    let draw = |s: RandomStream, k: usize| {
+        Vector3::new(s.substream(0).normal(k as u64), s.substream(1).normal(k as u64), s.substream(2).normal(k as u64))
+    };
+    let (gyro_m, accel_m) = (
+        error_matrix(config.gyroscope_scale, config.gyroscope_misalignment),
+        error_matrix(config.accelerometer_scale, config.accelerometer_misalignment),
+    );
     let mut gyro_bias = Vector3::from(config.gyroscope_bias_rad_s);
     let mut accel_bias = Vector3::from(config.accelerometer_bias_m_s2);
     let (mut measured, mut clean, mut body) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));

@@ -123,11 +123,11 @@ impl JetVec3 {
         Self(v.map(Jet::constant))
     }
     /// Componentwise sum.
-    pub fn add(self, o: Self) -> Self {
+    pub fn plus(self, o: Self) -> Self {
         Self([self.0[0] + o.0[0], self.0[1] + o.0[1], self.0[2] + o.0[2]])
     }
     /// Componentwise difference.
-    pub fn sub(self, o: Self) -> Self {
+    pub fn minus(self, o: Self) -> Self {
         Self([self.0[0] - o.0[0], self.0[1] - o.0[1], self.0[2] - o.0[2]])
     }
     /// Scales by a jet.
@@ -175,7 +175,9 @@ impl JetMat3 {
     }
     /// Matrix product.
     pub fn mul(&self, o: &Self) -> Self {
-        Self(std::array::from_fn(|r| std::array::from_fn(|c| self.0[r][0] * o.0[0][c] + self.0[r][1] * o.0[1][c] + self.0[r][2] * o.0[2][c])))
+        Self(std::array::from_fn(|r| {
+            std::array::from_fn(|c| self.0[r][0] * o.0[0][c] + self.0[r][1] * o.0[1][c] + self.0[r][2] * o.0[2][c])
+        }))
     }
     /// Matrix–vector product.
     pub fn apply(&self, v: JetVec3) -> JetVec3 {

@@ -83,7 +83,10 @@ impl MicrobolometerConfig {
             return Err(SimError::config(format!("{key}.max_motion_px_per_sample"), "must be positive"));
         }
         if self.min_samples_per_frame == 0 || self.max_samples_per_frame < self.min_samples_per_frame {
-            return Err(SimError::config(format!("{key}.max_samples_per_frame"), "need 1 <= min_samples_per_frame <= max_samples_per_frame"));
+            return Err(SimError::config(
+                format!("{key}.max_samples_per_frame"),
+                "need 1 <= min_samples_per_frame <= max_samples_per_frame",
+            ));
         }
         Ok(())
     }
@@ -125,12 +128,8 @@ impl FocalPlane {
     {
         let (t0, tau, width) = (self.time_s, self.tau_s, self.width);
         let h = t_next_s - t0;
-        self.state
-            .par_chunks_mut(width)
-            .zip(self.incident.par_chunks_mut(width))
-            .zip(signal.par_chunks_mut(width))
-            .enumerate()
-            .for_each(|(row, ((state, incident), signal))| {
+        self.state.par_chunks_mut(width).zip(self.incident.par_chunks_mut(width)).zip(signal.par_chunks_mut(width)).enumerate().for_each(
+            |(row, ((state, incident), signal))| {
                 let mut next = vec![0.0; width];
                 render_row(row, &mut next);
                 for col in 0..width {
@@ -141,13 +140,22 @@ impl FocalPlane {
                     state[col] = filtered(state[col], incident[col], next[col], h, h, tau);
                     incident[col] = next[col];
                 }
-            });
+            },
+        );
         self.time_s = t_next_s;
     }
 }
 
 /// Renders per frame interval: enough that image motion per render stays under the limit.
-pub fn samples_for_interval(config: &MicrobolometerConfig, trajectory: &Trajectory, t0_s: f64, t1_s: f64, focal_px: f64, half_diagonal_px: f64, min_depth_m: f64) -> usize {
+pub fn samples_for_interval(
+    config: &MicrobolometerConfig,
+    trajectory: &Trajectory,
+    t0_s: f64,
+    t1_s: f64,
+    focal_px: f64,
+    half_diagonal_px: f64,
+    min_depth_m: f64,
+) -> usize {
     let mut max_rate_px_s: f64 = 0.0;
     for k in 0..=4 {
         let s = trajectory.sample(t0_s + (t1_s - t0_s) * k as f64 / 4.0);

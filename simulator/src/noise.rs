@@ -45,7 +45,13 @@ fn d_hot_offset() -> f64 {
 
 impl Default for NoiseConfig {
     fn default() -> Self {
-        Self { netd_k: d_netd(), row_noise_k: 0.0, dead_pixel_fraction: d_dead(), hot_pixel_fraction: d_hot(), hot_pixel_offset_counts: d_hot_offset() }
+        Self {
+            netd_k: d_netd(),
+            row_noise_k: 0.0,
+            dead_pixel_fraction: d_dead(),
+            hot_pixel_fraction: d_hot(),
+            hot_pixel_offset_counts: d_hot_offset(),
+        }
     }
 }
 
@@ -75,7 +81,10 @@ impl TemporalNoise {
         if !(config.netd_k >= 0.0 && config.netd_k < 10.0 && config.row_noise_k >= 0.0) {
             return Err(SimError::config("camera.noise.netd_k", format!("must be in [0, 10) K, found {}", config.netd_k)));
         }
-        if !(config.dead_pixel_fraction >= 0.0 && config.hot_pixel_fraction >= 0.0 && config.dead_pixel_fraction + config.hot_pixel_fraction <= 0.1) {
+        if !(config.dead_pixel_fraction >= 0.0
+            && config.hot_pixel_fraction >= 0.0
+            && config.dead_pixel_fraction + config.hot_pixel_fraction <= 0.1)
+        {
             return Err(SimError::config("camera.noise.dead_pixel_fraction", "defect fractions must be >= 0 and sum to at most 0.1"));
         }
         let stream = RandomStream::new(seed, Stream::DefectPixels);
@@ -91,7 +100,12 @@ impl TemporalNoise {
                 }
             })
             .collect();
-        Ok(Self { config: config.clone(), pixels: RandomStream::new(seed, Stream::TemporalNoise), rows: RandomStream::new(seed, Stream::RowNoise), defects })
+        Ok(Self {
+            config: config.clone(),
+            pixels: RandomStream::new(seed, Stream::TemporalNoise),
+            rows: RandomStream::new(seed, Stream::RowNoise),
+            defects,
+        })
     }
 
     /// Noise of pixel `i` (row `row`) in frame `frame`, in kelvin-equivalent at 300 K.

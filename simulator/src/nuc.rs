@@ -151,7 +151,11 @@ impl NucController {
         if !(config.interval_s >= 0.0 && config.drift_threshold_k >= 0.0 && config.freeze_s >= 0.0) {
             return Err(SimError::config("camera.nuc.interval_s", "interval, threshold and freeze time must be >= 0"));
         }
-        Ok(Self { config: config.clone(), current: NucEvent { index: 0, start_s: f64::NEG_INFINITY, end_s: 0.0, sensor_k: sensor.at(0.0) }, count: 0 })
+        Ok(Self {
+            config: config.clone(),
+            current: NucEvent { index: 0, start_s: f64::NEG_INFINITY, end_s: 0.0, sensor_k: sensor.at(0.0) },
+            count: 0,
+        })
     }
 
     /// Called at each frame start; returns true if the frame is frozen.

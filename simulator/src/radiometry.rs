@@ -22,12 +22,24 @@ const TABLE_STEP_K: f64 = 1.0;
 
 // 8-point Gauss–Legendre nodes and weights on [-1, 1].
 const GL_NODES: [f64; 8] = [
-    -0.960_289_856_497_536_3, -0.796_666_477_413_626_7, -0.525_532_409_916_329, -0.183_434_642_495_649_8,
-    0.183_434_642_495_649_8, 0.525_532_409_916_329, 0.796_666_477_413_626_7, 0.960_289_856_497_536_3,
+    -0.960_289_856_497_536_3,
+    -0.796_666_477_413_626_7,
+    -0.525_532_409_916_329,
+    -0.183_434_642_495_649_8,
+    0.183_434_642_495_649_8,
+    0.525_532_409_916_329,
+    0.796_666_477_413_626_7,
+    0.960_289_856_497_536_3,
 ];
 const GL_WEIGHTS: [f64; 8] = [
-    0.101_228_536_290_376_26, 0.222_381_034_453_374_47, 0.313_706_645_877_887_3, 0.362_683_783_378_362,
-    0.362_683_783_378_362, 0.313_706_645_877_887_3, 0.222_381_034_453_374_47, 0.101_228_536_290_376_26,
+    0.101_228_536_290_376_26,
+    0.222_381_034_453_374_47,
+    0.313_706_645_877_887_3,
+    0.362_683_783_378_362,
+    0.362_683_783_378_362,
+    0.313_706_645_877_887_3,
+    0.222_381_034_453_374_47,
+    0.101_228_536_290_376_26,
 ];
 
 /// Spectral radiance B_λ(λ, T) in W·m⁻²·sr⁻¹·m⁻¹ and its temperature derivative.
@@ -75,11 +87,7 @@ pub struct BandRadiance {
 impl BandRadiance {
     /// Builds the table for a band (validated by the scenario loader).
     pub fn new(band: &BandConfig) -> Self {
-        let knots = if band.response.is_empty() {
-            vec![[band.band_um[0], 1.0], [band.band_um[1], 1.0]]
-        } else {
-            band.response.clone()
-        };
+        let knots = if band.response.is_empty() { vec![[band.band_um[0], 1.0], [band.band_um[1], 1.0]] } else { band.response.clone() };
         let mut radiance = Self { knots, table: Vec::new() };
         let n = ((TABLE_MAX_K - TABLE_MIN_K) / TABLE_STEP_K).round() as usize + 1;
         radiance.table = (0..n)
@@ -131,7 +139,8 @@ impl BandRadiance {
         let (m0, m1) = (m0 * TABLE_STEP_K, m1 * TABLE_STEP_K);
         let (s2, s3) = (s * s, s * s * s);
         let value = (2.0 * s3 - 3.0 * s2 + 1.0) * p0 + (s3 - 2.0 * s2 + s) * m0 + (-2.0 * s3 + 3.0 * s2) * p1 + (s3 - s2) * m1;
-        let slope = ((6.0 * s2 - 6.0 * s) * p0 + (3.0 * s2 - 4.0 * s + 1.0) * m0 + (-6.0 * s2 + 6.0 * s) * p1 + (3.0 * s2 - 2.0 * s) * m1) / TABLE_STEP_K;
+        let slope = ((6.0 * s2 - 6.0 * s) * p0 + (3.0 * s2 - 4.0 * s + 1.0) * m0 + (-6.0 * s2 + 6.0 * s) * p1 + (3.0 * s2 - 2.0 * s) * m1)
+            / TABLE_STEP_K;
         (value, slope)
     }
 
@@ -171,7 +180,8 @@ pub fn fit_flir_constants(radiance: &BandRadiance, gain: f64, offset: f64, range
         for (&t, &c) in temps.iter().zip(&counts) {
             let e = (p[1] / t).exp();
             let denom = e - p[2];
-            let j = nalgebra::Vector4::new(1.0 / denom, -p[0] * e / (t * denom * denom), p[0] / (denom * denom), 1.0).component_mul(&nalgebra::Vector4::from(scale));
+            let j = nalgebra::Vector4::new(1.0 / denom, -p[0] * e / (t * denom * denom), p[0] / (denom * denom), 1.0)
+                .component_mul(&nalgebra::Vector4::from(scale));
             let r = model(&p, t) - c;
             jtj += j * j.transpose();
             jtr += j * r;

@@ -55,7 +55,12 @@ fn one() -> usize {
 
 impl Default for RenderConfig {
     fn default() -> Self {
-        Self { reflection: ReflectionMode::Environment, hemisphere_samples: default_hemisphere_samples(), max_bounces: default_bounces(), subpixel_grid: 1 }
+        Self {
+            reflection: ReflectionMode::Environment,
+            hemisphere_samples: default_hemisphere_samples(),
+            max_bounces: default_bounces(),
+            subpixel_grid: 1,
+        }
     }
 }
 

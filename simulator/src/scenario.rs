@@ -106,7 +106,13 @@ impl Default for CameraConfig {
 impl CameraConfig {
     /// The camera geometry.
     pub fn geometry(&self) -> CameraGeometryConfig {
-        CameraGeometryConfig { width: self.width, height: self.height, hfov_deg: self.hfov_deg, intrinsics: self.intrinsics, distortion: self.distortion }
+        CameraGeometryConfig {
+            width: self.width,
+            height: self.height,
+            hfov_deg: self.hfov_deg,
+            intrinsics: self.intrinsics,
+            distortion: self.distortion,
+        }
     }
 }
 
@@ -214,19 +220,32 @@ impl Scenario {
             if readout_s > 1.0 / c.rate_hz {
                 return Err(SimError::config(
                     "camera.microbolometer.line_time_s",
-                    format!("frame period {:.6} s is shorter than the readout {readout_s:.6} s (height × line_time_s + width × pixel_time_s)", 1.0 / c.rate_hz),
+                    format!(
+                        "frame period {:.6} s is shorter than the readout {readout_s:.6} s (height × line_time_s + width × pixel_time_s)",
+                        1.0 / c.rate_hz
+                    ),
                 ));
             }
             let [lo, hi] = c.band.band_um;
             if c.band.response.is_empty() && !(lo > 0.5 && hi > lo && hi < 100.0) {
                 return Err(SimError::config("camera.band.band_um", "need 0.5 < lower < upper < 100 µm"));
             }
-            if !c.band.response.is_empty() && (c.band.response.len() < 2 || c.band.response.windows(2).any(|w| !(w[1][0] > w[0][0])) || c.band.response.iter().any(|p| p[0] <= 0.5 || p[1] < 0.0)) {
-                return Err(SimError::config("camera.band.response", "need >= 2 [µm, response] pairs with increasing wavelengths > 0.5 µm and response >= 0"));
+            if !c.band.response.is_empty()
+                && (c.band.response.len() < 2
+                    || c.band.response.windows(2).any(|w| !(w[1][0] > w[0][0]))
+                    || c.band.response.iter().any(|p| p[0] <= 0.5 || p[1] < 0.0))
+            {
+                return Err(SimError::config(
+                    "camera.band.response",
+                    "need >= 2 [µm, response] pairs with increasing wavelengths > 0.5 µm and response >= 0",
+                ));
             }
             let r = &c.render;
             if !(1..=8).contains(&r.subpixel_grid) || r.hemisphere_samples == 0 || r.max_bounces > 8 {
-                return Err(SimError::config("camera.render.subpixel_grid", "need subpixel_grid in 1..=8, hemisphere_samples >= 1, max_bounces <= 8"));
+                return Err(SimError::config(
+                    "camera.render.subpixel_grid",
+                    "need subpixel_grid in 1..=8, hemisphere_samples >= 1, max_bounces <= 8",
+                ));
             }
             if c.fpn.gain_sigma < 0.0 || c.fpn.residual_counts < 0.0 {
                 return Err(SimError::config("camera.fpn.gain_sigma", "must be >= 0"));

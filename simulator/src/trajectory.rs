@@ -221,9 +221,14 @@ enum Orientation {
     Quaternion([CubicSpline; 4]),
 }
 
+struct SplineBase {
+    position: [CubicSpline; 3],
+    orientation: Orientation,
+}
+
 enum Base {
     Orbit(OrbitConfig),
-    Splines { position: [CubicSpline; 3], orientation: Orientation },
+    Splines(Box<SplineBase>),
     XyzShake(XyzShakeConfig),
     HalfSphere(HalfSphereConfig),
 }
@@ -246,7 +251,7 @@ fn vec3(v: [f64; 3]) -> JetVec3 {
 }
 
 fn look_at(position: JetVec3, target: JetVec3) -> JetMat3 {
-    let forward = target.sub(position).normalize();
+    let forward = target.minus(position).normalize();
     let up = vec3([0.0, 0.0, 1.0]);
     let right = forward.cross(up).normalize();
     let down = forward.cross(right);
@@ -260,9 +265,18 @@ impl Trajectory {
         if !(speed.is_finite() && speed > 0.0) {
             return Err(SimError::config("trajectory.speed", "must be slow, medium, fast or a positive number"));
         }
-        let chosen = [config.orbit.is_some(), config.waypoints.is_some(), config.xyz_shake.is_some(), config.half_sphere.is_some(), config.tum.is_some()];
+        let chosen = [
+            config.orbit.is_some(),
+            config.waypoints.is_some(),
+            config.xyz_shake.is_some(),
+            config.half_sphere.is_some(),
+            config.tum.is_some(),
+        ];
         if chosen.iter().filter(|&&c| c).count() != 1 {
-            return Err(SimError::config("trajectory", "give exactly one of [trajectory.orbit], .waypoints, .xyz_shake, .half_sphere, .tum"));
+            return Err(SimError::config(
+                "trajectory",
+                "give exactly one of [trajectory.orbit], .waypoints, .xyz_shake, .half_sphere, .tum",
+            ));
         }
         let base = if let Some(o) = &config.orbit {
             positive("trajectory.orbit.radius_m", o.radius_m)?;
@@ -279,7 +293,10 @@ impl Trajectory {
             positive("trajectory.half_sphere.azimuth_period_s", h.azimuth_period_s)?;
             positive("trajectory.half_sphere.elevation_period_s", h.elevation_period_s)?;
             if !(h.elevation_min_deg >= 0.0 && h.elevation_min_deg <= h.elevation_max_deg && h.elevation_max_deg < 89.0) {
-                return Err(SimError::config("trajectory.half_sphere.elevation_max_deg", "need 0 <= elevation_min_deg <= elevation_max_deg < 89"));
+                return Err(SimError::config(
+                    "trajectory.half_sphere.elevation_max_deg",
+                    "need 0 <= elevation_min_deg <= elevation_max_deg < 89",
+                ));
             }
             Base::HalfSphere(h.clone())
         } else {
@@ -302,9 +319,13 @@ impl Trajectory {
             let t = duration_s * i as f64 / steps as f64;
             let (p, r) = self.eval(Jet::variable(t));
             let values = r.parts()[0];
-            let finite = p.0.iter().all(|c| c.v.is_finite() && c.d.is_finite() && c.dd.is_finite()) && values.iter().flatten().all(|v| v.is_finite());
+            let finite = p.0.iter().all(|c| c.v.is_finite() && c.d.is_finite() && c.dd.is_finite())
+                && values.iter().flatten().all(|v| v.is_finite());
             if !finite {
-                return Err(SimError::config("trajectory", format!("degenerate trajectory at t = {t:.3} s (camera at its look-at target, or looking straight up or down)")));
+                return Err(SimError::config(
+                    "trajectory",
+                    format!("degenerate trajectory at t = {t:.3} s (camera at its look-at target, or looking straight up or down)"),
+                ));
             }
         }
         Ok(())
@@ -315,10 +336,15 @@ impl Trajectory {
         let (mut position, mut rotation) = match &self.base {
             Base::Orbit(o) => {
                 let angle = (t * (TAU / o.period_s)) + o.phase_deg.to_radians();
-                let p = JetVec3([angle.cos() * o.radius_m + o.center_m[0], angle.sin() * o.radius_m + o.center_m[1], Jet::constant(o.height_m)]);
+                let p = JetVec3([
+                    angle.cos() * o.radius_m + o.center_m[0],
+                    angle.sin() * o.radius_m + o.center_m[1],
+                    Jet::constant(o.height_m),
+                ]);
                 (p, look_at(p, vec3(o.look_at_m.unwrap_or(o.center_m))))
             }
-            Base::Splines { position, orientation } => {
+            Base::Splines(splines) => {
+                let (position, orientation) = (&splines.position, &splines.orientation);
                 let p = JetVec3(std::array::from_fn(|i| position[i].eval(t)));
                 let r = match orientation {
                     Orientation::LookAt(target) => look_at(p, JetVec3(std::array::from_fn(|i| target[i].eval(t)))),
@@ -335,7 +361,11 @@ impl Trajectory {
                 let (e0, e1) = (h.elevation_min_deg.to_radians(), h.elevation_max_deg.to_radians());
                 let elevation = (Jet::constant(1.0) - (t * (TAU / h.elevation_period_s)).cos()) * (0.5 * (e1 - e0)) + e0;
                 let horizontal = elevation.cos() * h.radius_m;
-                let p = JetVec3([azimuth.cos() * horizontal + h.center_m[0], azimuth.sin() * horizontal + h.center_m[1], elevation.sin() * h.radius_m + h.center_m[2]]);
+                let p = JetVec3([
+                    azimuth.cos() * horizontal + h.center_m[0],
+                    azimuth.sin() * horizontal + h.center_m[1],
+                    elevation.sin() * h.radius_m + h.center_m[2],
+                ]);
                 (p, look_at(p, vec3(h.center_m)))
             }
         };
@@ -345,7 +375,7 @@ impl Trajectory {
             };
             let delta = JetVec3([wave(&axes[0]), wave(&axes[1]), wave(&axes[2])]);
             let phi = JetVec3([wave(&axes[3]), wave(&axes[4]), wave(&axes[5])]);
-            position = position.add(delta);
+            position = position.plus(delta);
             rotation = rotation.mul(&JetMat3::exp_so3(phi));
         }
         (position, rotation)
@@ -362,7 +392,8 @@ impl Trajectory {
         let omega_hat = rot.transpose() * rot_d;
         let alpha_full = rot.transpose() * rot_dd;
         let alpha_hat = (alpha_full - alpha_full.transpose()) * 0.5;
-        let vee = |m: &Matrix3<f64>| Vector3::new(0.5 * (m[(2, 1)] - m[(1, 2)]), 0.5 * (m[(0, 2)] - m[(2, 0)]), 0.5 * (m[(1, 0)] - m[(0, 1)]));
+        let vee =
+            |m: &Matrix3<f64>| Vector3::new(0.5 * (m[(2, 1)] - m[(1, 2)]), 0.5 * (m[(0, 2)] - m[(2, 0)]), 0.5 * (m[(1, 0)] - m[(0, 1)]));
         let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&rot));
         TrajectorySample {
             world_from_camera: Pose::from_parts(Translation3::new(pv[0], pv[1], pv[2]), rotation),
@@ -435,9 +466,12 @@ fn waypoint_base(w: &WaypointsConfig) -> Result<Base> {
         }
         Orientation::Quaternion(quaternion_splines(&times, &rotations))
     } else {
-        return Err(SimError::config("trajectory.waypoints.points", "give every waypoint either look_at_m or quaternion_xyzw (not both, not mixed)"));
+        return Err(SimError::config(
+            "trajectory.waypoints.points",
+            "give every waypoint either look_at_m or quaternion_xyzw (not both, not mixed)",
+        ));
     };
-    Ok(Base::Splines { position: splines3(&times, &positions), orientation })
+    Ok(Base::Splines(Box::new(SplineBase { position: splines3(&times, &positions), orientation })))
 }
 
 fn tum_base(poses: &[isotherm_sequence::StampedPose], step: usize) -> Result<Base> {
@@ -452,7 +486,10 @@ fn tum_base(poses: &[isotherm_sequence::StampedPose], step: usize) -> Result<Bas
     }
     let positions: Vec<[f64; 3]> = kept.iter().map(|p| p.pose.translation.vector.into()).collect();
     let rotations: Vec<_> = kept.iter().map(|p| p.pose.rotation).collect();
-    Ok(Base::Splines { position: splines3(&times, &positions), orientation: Orientation::Quaternion(quaternion_splines(&times, &rotations)) })
+    Ok(Base::Splines(Box::new(SplineBase {
+        position: splines3(&times, &positions),
+        orientation: Orientation::Quaternion(quaternion_splines(&times, &rotations)),
+    })))
 }
 
 fn handheld_components(h: &HandheldConfig, seed: u64) -> Result<[Vec<Sinusoid>; 6]> {
@@ -484,7 +521,14 @@ mod tests {
 
     fn orbit_handheld() -> Trajectory {
         let config = TrajectoryConfig {
-            orbit: Some(OrbitConfig { center_m: [0.0, 0.0, 1.0], radius_m: 2.0, height_m: 1.5, period_s: 10.0, phase_deg: 0.0, look_at_m: None }),
+            orbit: Some(OrbitConfig {
+                center_m: [0.0, 0.0, 1.0],
+                radius_m: 2.0,
+                height_m: 1.5,
+                period_s: 10.0,
+                phase_deg: 0.0,
+                look_at_m: None,
+            }),
             handheld: Some(HandheldConfig { translation_rms_m: 0.01, rotation_rms_deg: 1.0, bandwidth_hz: 2.0, components: 4 }),
             speed: Speed::Factor(1.3),
             ..Default::default()
@@ -505,7 +549,8 @@ mod tests {
             assert!((acc - s.acceleration_in_world_m_s2).norm() < 1e-3);
             let omega = (a.rotation.inverse() * b.rotation).scaled_axis() / (2.0 * h);
             assert!((omega - s.angular_velocity_in_camera_rad_s).norm() < 1e-6, "{omega} {}", s.angular_velocity_in_camera_rad_s);
-            let alpha = (traj.sample(t + h).angular_velocity_in_camera_rad_s - traj.sample(t - h).angular_velocity_in_camera_rad_s) / (2.0 * h);
+            let alpha =
+                (traj.sample(t + h).angular_velocity_in_camera_rad_s - traj.sample(t - h).angular_velocity_in_camera_rad_s) / (2.0 * h);
             assert!((alpha - s.angular_acceleration_in_camera_rad_s2).norm() < 1e-5);
         }
     }
@@ -513,7 +558,14 @@ mod tests {
     #[test]
     fn look_at_points_the_optical_axis_at_the_target() {
         let config = TrajectoryConfig {
-            orbit: Some(OrbitConfig { center_m: [1.0, 2.0, 1.0], radius_m: 2.0, height_m: 1.0, period_s: 10.0, phase_deg: 30.0, look_at_m: None }),
+            orbit: Some(OrbitConfig {
+                center_m: [1.0, 2.0, 1.0],
+                radius_m: 2.0,
+                height_m: 1.0,
+                period_s: 10.0,
+                phase_deg: 30.0,
+                look_at_m: None,
+            }),
             ..Default::default()
         };
         let pose = Trajectory::new(&config, 0, None).unwrap().pose(1.0);

@@ -95,7 +95,16 @@ impl Shape {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn intersect_cylinder(origin: &Vector3<f64>, dir: &Vector3<f64>, base: Vector3<f64>, axis: Vector3<f64>, radius: f64, height: f64, t_min: f64, mut t_max: f64) -> Option<(f64, Vector3<f64>)> {
+fn intersect_cylinder(
+    origin: &Vector3<f64>,
+    dir: &Vector3<f64>,
+    base: Vector3<f64>,
+    axis: Vector3<f64>,
+    radius: f64,
+    height: f64,
+    t_min: f64,
+    mut t_max: f64,
+) -> Option<(f64, Vector3<f64>)> {
     let oc = origin - base;
     let (d_ax, o_ax) = (dir.dot(&axis), oc.dot(&axis));
     let d_perp = dir - axis * d_ax;
@@ -202,7 +211,13 @@ impl Accelerator {
         let nodes = bvh
             .flatten()
             .iter()
-            .map(|n: &FlatNode<f64, 3>| Node { min: n.aabb.min.coords, max: n.aabb.max.coords, entry_index: n.entry_index, exit_index: n.exit_index, shape_index: n.shape_index })
+            .map(|n: &FlatNode<f64, 3>| Node {
+                min: n.aabb.min.coords,
+                max: n.aabb.max.coords,
+                entry_index: n.entry_index,
+                exit_index: n.exit_index,
+                shape_index: n.shape_index,
+            })
             .collect();
         Self { shapes, nodes }
     }

@@ -40,7 +40,9 @@ fn load_obj(path: &Path) -> Result<Triangles> {
         let p = &m.mesh.positions;
         let vertex = |i: u32| -> Result<Vector3<f64>> {
             let i = i as usize * 3;
-            p.get(i..i + 3).map(|v| Vector3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2]))).ok_or_else(|| parse_error(path, "face index out of range"))
+            p.get(i..i + 3)
+                .map(|v| Vector3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2])))
+                .ok_or_else(|| parse_error(path, "face index out of range"))
         };
         for f in m.mesh.indices.chunks_exact(3) {
             out.push([vertex(f[0])?, vertex(f[1])?, vertex(f[2])?]);
@@ -137,13 +139,16 @@ fn load_ply(path: &Path) -> Result<Triangles> {
     }
     let format = format.ok_or_else(|| parse_error(path, "missing format line"))?;
     let body = &data[header_end..];
-    let mut tokens = std::str::from_utf8(if format == Format::Ascii { body } else { &[] }).map_err(|_| parse_error(path, "ascii body is not text"))?.split_whitespace();
+    let mut tokens = std::str::from_utf8(if format == Format::Ascii { body } else { &[] })
+        .map_err(|_| parse_error(path, "ascii body is not text"))?
+        .split_whitespace();
     let mut offset = 0usize;
     let mut next = |t: &str| -> Result<f64> {
         if format == Format::Ascii {
             tokens.next().and_then(|s| s.parse().ok()).ok_or_else(|| parse_error(path, "truncated or malformed ascii body"))
         } else {
-            let v = read_scalar(&body[offset.min(body.len())..], t, format).ok_or_else(|| parse_error(path, format!("truncated binary body or unknown type {t}")))?;
+            let v = read_scalar(&body[offset.min(body.len())..], t, format)
+                .ok_or_else(|| parse_error(path, format!("truncated binary body or unknown type {t}")))?;
             offset += type_size(t).unwrap_or(0);
             Ok(v)
         }

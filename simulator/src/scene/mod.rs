@@ -16,7 +16,8 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Built-in scenes, by name.
-pub const BUILTIN: [(&str, &str); 2] = [("office", include_str!("../../../scenes/office.toml")), ("courtyard", include_str!("../../../scenes/courtyard.toml"))];
+pub const BUILTIN: [(&str, &str); 2] =
+    [("office", include_str!("../../../scenes/office.toml")), ("courtyard", include_str!("../../../scenes/courtyard.toml"))];
 
 /// `[environment]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -58,7 +59,14 @@ fn default_air() -> f64 {
 
 impl Default for EnvironmentConfig {
     fn default() -> Self {
-        Self { sky_zenith_k: default_sky_zenith(), sky_horizon_k: default_sky_horizon(), ground_k: default_ground(), air_temperature_k: default_air(), reflected_temperature_k: None, extinction_per_m: 0.0 }
+        Self {
+            sky_zenith_k: default_sky_zenith(),
+            sky_horizon_k: default_sky_horizon(),
+            ground_k: default_ground(),
+            air_temperature_k: default_air(),
+            reflected_temperature_k: None,
+            extinction_per_m: 0.0,
+        }
     }
 }
 
@@ -209,8 +217,14 @@ impl Scene {
     /// Builds a scene from its description.
     pub fn build(file: &SceneFile, base_dir: &Path, seed: u64) -> Result<Self> {
         let env = &file.environment;
-        for (key, v) in [("sky_zenith_k", env.sky_zenith_k), ("sky_horizon_k", env.sky_horizon_k), ("ground_k", env.ground_k), ("air_temperature_k", env.air_temperature_k), ("reflected_temperature_k", env.reflected_k())] {
-            if !(v >= 0.0 && v < 5000.0) {
+        for (key, v) in [
+            ("sky_zenith_k", env.sky_zenith_k),
+            ("sky_horizon_k", env.sky_horizon_k),
+            ("ground_k", env.ground_k),
+            ("air_temperature_k", env.air_temperature_k),
+            ("reflected_temperature_k", env.reflected_k()),
+        ] {
+            if !(0.0..5000.0).contains(&v) {
                 return Err(SimError::config(format!("environment.{key}"), format!("must be in [0, 5000) K, found {v}")));
             }
         }
@@ -221,7 +235,11 @@ impl Scene {
         let mut objects = Vec::new();
         for (i, o) in file.object.iter().enumerate() {
             let key = format!("object[{i}]");
-            let rotation = UnitQuaternion::from_euler_angles(o.rotation_deg[0].to_radians(), o.rotation_deg[1].to_radians(), o.rotation_deg[2].to_radians());
+            let rotation = UnitQuaternion::from_euler_angles(
+                o.rotation_deg[0].to_radians(),
+                o.rotation_deg[1].to_radians(),
+                o.rotation_deg[2].to_radians(),
+            );
             let world_from_object = Isometry3::from_parts(Translation3::from(Vector3::from(o.position_m)), rotation);
             let id = i as u32;
             let to_world = |p: Vector3<f64>| world_from_object.transform_point(&p.into()).coords;
@@ -232,17 +250,25 @@ impl Scene {
                     }
                 }
             };
-            let positive = |name: &str, v: f64| if v > 0.0 && v.is_finite() { Ok(()) } else { Err(SimError::config(format!("{key}.{name}"), format!("must be positive, found {v}"))) };
+            let positive = |name: &str, v: f64| {
+                if v > 0.0 && v.is_finite() {
+                    Ok(())
+                } else {
+                    Err(SimError::config(format!("{key}.{name}"), format!("must be positive, found {v}")))
+                }
+            };
             match o.shape {
                 ShapeKind::Box => {
-                    let [x, y, z] = <[f64; 3]>::try_from(o.size_m.as_slice()).map_err(|_| SimError::config(format!("{key}.size_m"), "a box needs size_m = [x, y, z]"))?;
+                    let [x, y, z] = <[f64; 3]>::try_from(o.size_m.as_slice())
+                        .map_err(|_| SimError::config(format!("{key}.size_m"), "a box needs size_m = [x, y, z]"))?;
                     for v in [x, y, z] {
                         positive("size_m", v)?;
                     }
                     add_triangles(box_triangles([x, y, z]));
                 }
                 ShapeKind::Plane => {
-                    let [x, y] = <[f64; 2]>::try_from(o.size_m.as_slice()).map_err(|_| SimError::config(format!("{key}.size_m"), "a plane needs size_m = [x, y]"))?;
+                    let [x, y] = <[f64; 2]>::try_from(o.size_m.as_slice())
+                        .map_err(|_| SimError::config(format!("{key}.size_m"), "a plane needs size_m = [x, y]"))?;
                     positive("size_m", x)?;
                     positive("size_m", y)?;
                     let c = |a: f64, b: f64| Vector3::new(a * x * 0.5, b * y * 0.5, 0.0);
@@ -294,7 +320,11 @@ mod tests {
             let scene = Scene::load(&format!("builtin:{name}"), Path::new("."), 1).unwrap();
             let stream = crate::rng::RandomStream::new(9, crate::rng::Stream::Hemisphere);
             for i in 0..2000u64 {
-                let origin = Vector3::new(stream.uniform(6 * i) * 4.0 - 2.0, stream.uniform(6 * i + 1) * 4.0 - 2.0, stream.uniform(6 * i + 2) * 2.0 + 0.2);
+                let origin = Vector3::new(
+                    stream.uniform(6 * i) * 4.0 - 2.0,
+                    stream.uniform(6 * i + 1) * 4.0 - 2.0,
+                    stream.uniform(6 * i + 2) * 2.0 + 0.2,
+                );
                 let dir = Vector3::new(stream.normal(6 * i + 3), stream.normal(6 * i + 4), stream.normal(6 * i + 5)).normalize();
                 let a = scene.intersect(&origin, &dir, 1e-6);
                 let b = scene.accelerator().intersect_brute_force(&origin, &dir, 1e-6);

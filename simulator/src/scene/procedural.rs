@@ -43,14 +43,33 @@ impl Draw {
 }
 
 fn temperature(kind: TemperatureKind, value_k: f64) -> TemperatureConfig {
-    TemperatureConfig { kind, value_k, gradient_k_per_m: [0.0; 3], amplitude_k: 0.0, scale_m: 0.5, octaves: 3, seed: 0, path: None, min_k: 0.0, max_k: 0.0, size_m: [1.0, 1.0] }
+    TemperatureConfig {
+        kind,
+        value_k,
+        gradient_k_per_m: [0.0; 3],
+        amplitude_k: 0.0,
+        scale_m: 0.5,
+        octaves: 3,
+        seed: 0,
+        path: None,
+        min_k: 0.0,
+        max_k: 0.0,
+        size_m: [1.0, 1.0],
+    }
 }
 
 fn material(emissivity: f64, t: TemperatureConfig) -> MaterialConfig {
     MaterialConfig { emissivity, grazing_exponent: 0.0, reflection: Reflection::Diffuse, temperature: t, heating: None }
 }
 
-fn object(name: String, shape: ShapeKind, size_m: Vec<f64>, position_m: [f64; 3], rotation_deg: [f64; 3], material: MaterialConfig) -> ObjectConfig {
+fn object(
+    name: String,
+    shape: ShapeKind,
+    size_m: Vec<f64>,
+    position_m: [f64; 3],
+    rotation_deg: [f64; 3],
+    material: MaterialConfig,
+) -> ObjectConfig {
     ObjectConfig { name, shape, size_m, radius_m: 0.0, height_m: 0.0, path: None, scale: 1.0, position_m, rotation_deg, material }
 }
 
@@ -73,40 +92,106 @@ pub fn generate(config: &ProceduralRoomConfig, scenario_seed: u64) -> SceneFile 
     floor_t.amplitude_k = d.range(0.2, 0.6);
     floor_t.seed = 1;
     objects.push(object("floor".into(), ShapeKind::Plane, vec![sx, sy], [0.0, 0.0, 0.0], [0.0; 3], material(0.94, floor_t)));
-    objects.push(object("ceiling".into(), ShapeKind::Plane, vec![sx, sy], [0.0, 0.0, sz], [180.0, 0.0, 0.0], material(0.93, temperature(TemperatureKind::Constant, air + 1.2))));
+    objects.push(object(
+        "ceiling".into(),
+        ShapeKind::Plane,
+        vec![sx, sy],
+        [0.0, 0.0, sz],
+        [180.0, 0.0, 0.0],
+        material(0.93, temperature(TemperatureKind::Constant, air + 1.2)),
+    ));
     let window_x = d.range(-sx / 4.0, sx / 4.0);
     let mut window = material(0.84, temperature(TemperatureKind::Constant, d.range(278.0, 288.0)));
     window.reflection = Reflection::Specular;
     window.grazing_exponent = 3.0;
-    objects.push(object("window".into(), ShapeKind::Plane, vec![d.range(1.2, 2.4), 1.3], [window_x, sy / 2.0 - 0.01, 1.6], [90.0, 0.0, 0.0], window));
+    objects.push(object(
+        "window".into(),
+        ShapeKind::Plane,
+        vec![d.range(1.2, 2.4), 1.3],
+        [window_x, sy / 2.0 - 0.01, 1.6],
+        [90.0, 0.0, 0.0],
+        window,
+    ));
     let mut radiator = material(0.9, temperature(TemperatureKind::Constant, d.range(315.0, 335.0)));
     radiator.heating = Some(HeatingConfig { start_s: d.range(0.0, 5.0), delta_k: d.range(-3.0, 5.0), time_constant_s: 30.0 });
     objects.push(object("radiator".into(), ShapeKind::Box, vec![1.4, 0.1, 0.6], [window_x, sy / 2.0 - 0.12, 0.45], [0.0; 3], radiator));
-    let mut pipe = object("pipe".into(), ShapeKind::Cylinder, vec![], [0.0, sy / 2.0 - 0.06, 0.12], [0.0, 90.0, 0.0], material(0.85, temperature(TemperatureKind::Constant, d.range(310.0, 325.0))));
+    let mut pipe = object(
+        "pipe".into(),
+        ShapeKind::Cylinder,
+        vec![],
+        [0.0, sy / 2.0 - 0.06, 0.12],
+        [0.0, 90.0, 0.0],
+        material(0.85, temperature(TemperatureKind::Constant, d.range(310.0, 325.0))),
+    );
     pipe.radius_m = 0.025;
     pipe.height_m = sx - 0.2;
     objects.push(pipe);
     for k in 0..config.desks {
         let (x, y, yaw) = (d.range(-sx / 3.0, sx / 3.0), d.range(-sy / 3.0, sy / 4.0), d.range(-30.0, 30.0));
-        objects.push(object(format!("desk_{k}"), ShapeKind::Box, vec![1.4, 0.7, 0.04], [x, y, 0.74], [0.0, 0.0, yaw], material(0.9, temperature(TemperatureKind::Constant, air + 0.8))));
+        objects.push(object(
+            format!("desk_{k}"),
+            ShapeKind::Box,
+            vec![1.4, 0.7, 0.04],
+            [x, y, 0.74],
+            [0.0, 0.0, yaw],
+            material(0.9, temperature(TemperatureKind::Constant, air + 0.8)),
+        ));
         let mut screen = temperature(TemperatureKind::Gradient, d.range(300.0, 306.0));
         screen.gradient_k_per_m = [0.0, 0.0, 8.0];
-        objects.push(object(format!("monitor_{k}"), ShapeKind::Box, vec![0.55, 0.04, 0.34], [x, y + 0.15, 1.05], [0.0, 0.0, yaw], material(0.92, screen)));
+        objects.push(object(
+            format!("monitor_{k}"),
+            ShapeKind::Box,
+            vec![0.55, 0.04, 0.34],
+            [x, y + 0.15, 1.05],
+            [0.0, 0.0, yaw],
+            material(0.92, screen),
+        ));
     }
     for k in 0..config.people {
         let (x, y) = (d.range(-sx / 3.0, sx / 3.0), d.range(-sy / 3.0, sy / 3.0));
-        let mut torso = object(format!("person_{k}_torso"), ShapeKind::Cylinder, vec![], [x, y, 1.05], [0.0; 3], material(0.97, temperature(TemperatureKind::Constant, d.range(303.0, 307.0))));
+        let mut torso = object(
+            format!("person_{k}_torso"),
+            ShapeKind::Cylinder,
+            vec![],
+            [x, y, 1.05],
+            [0.0; 3],
+            material(0.97, temperature(TemperatureKind::Constant, d.range(303.0, 307.0))),
+        );
         torso.radius_m = 0.18;
         torso.height_m = 0.7;
         objects.push(torso);
-        let mut head = object(format!("person_{k}_head"), ShapeKind::Sphere, vec![], [x, y, 1.6], [0.0; 3], material(0.98, temperature(TemperatureKind::Constant, d.range(306.0, 308.5))));
+        let mut head = object(
+            format!("person_{k}_head"),
+            ShapeKind::Sphere,
+            vec![],
+            [x, y, 1.6],
+            [0.0; 3],
+            material(0.98, temperature(TemperatureKind::Constant, d.range(306.0, 308.5))),
+        );
         head.radius_m = 0.11;
         objects.push(head);
-        objects.push(object(format!("person_{k}_legs"), ShapeKind::Box, vec![0.3, 0.25, 0.7], [x, y, 0.35], [0.0; 3], material(0.96, temperature(TemperatureKind::Constant, air + 7.0))));
+        objects.push(object(
+            format!("person_{k}_legs"),
+            ShapeKind::Box,
+            vec![0.3, 0.25, 0.7],
+            [x, y, 0.35],
+            [0.0; 3],
+            material(0.96, temperature(TemperatureKind::Constant, air + 7.0)),
+        ));
     }
     let mut shelf = temperature(TemperatureKind::Noise, air - 0.3);
     shelf.amplitude_k = 0.6;
     shelf.scale_m = 0.25;
-    objects.push(object("shelf".into(), ShapeKind::Box, vec![0.4, d.range(1.0, 2.0), 1.9], [-sx / 2.0 + 0.25, d.range(-sy / 4.0, sy / 4.0), 0.95], [0.0; 3], material(0.9, shelf)));
-    SceneFile { environment: EnvironmentConfig { air_temperature_k: air, reflected_temperature_k: Some(air + 0.5), ..EnvironmentConfig::default() }, object: objects }
+    objects.push(object(
+        "shelf".into(),
+        ShapeKind::Box,
+        vec![0.4, d.range(1.0, 2.0), 1.9],
+        [-sx / 2.0 + 0.25, d.range(-sy / 4.0, sy / 4.0), 0.95],
+        [0.0; 3],
+        material(0.9, shelf),
+    ));
+    SceneFile {
+        environment: EnvironmentConfig { air_temperature_k: air, reflected_temperature_k: Some(air + 0.5), ..EnvironmentConfig::default() },
+        object: objects,
+    }
 }

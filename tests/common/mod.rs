@@ -1,0 +1,61 @@
+//! Helpers shared by the integration tests: temporary directories and small scenarios.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+/// A fresh temporary directory, removed on drop.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(name: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("isotherm-test-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        Self(dir)
+    }
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+    pub fn write(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.0.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A small, fast scenario (office, 64×48, 4 frames) as TOML text.
+pub fn small_scenario() -> String {
+    r#"
+name = "small"
+seed = 3
+duration_s = 0.134
+
+[scene]
+file = "builtin:office"
+
+[trajectory.orbit]
+center_m = [0.0, 0.0, 0.9]
+radius_m = 2.2
+height_m = 1.5
+period_s = 20.0
+
+[trajectory.handheld]
+translation_rms_m = 0.005
+
+[camera]
+width = 64
+height = 48
+hfov_deg = 50.0
+
+[camera.microbolometer]
+tau_s = 0.008
+line_time_s = 27.8e-6
+"#
+    .to_owned()
+}

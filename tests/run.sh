@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The whole test suite: formatting, lints, Rust tests, and the Python conformance tests that
+# use outside tools as oracles (colour-science, Mitsuba 3, allantools, mcap, OpenEXR).
+# Installs what it needs: a Python venv with the pinned packages in tests/requirements.txt.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TERM_COLOR=never MPLBACKEND=Agg
+
+venv=.venv
+if [ ! -x "$venv/bin/python" ] || ! cmp -s tests/requirements.txt "$venv/.requirements"; then
+    echo "== installing Python oracles into $venv"
+    python3 -m venv "$venv"
+    "$venv/bin/pip" install --quiet --upgrade pip
+    "$venv/bin/pip" install --quiet -r tests/requirements.txt
+    cp tests/requirements.txt "$venv/.requirements"
+fi
+
+echo "== cargo fmt";    cargo fmt --all -- --check
+echo "== cargo clippy"; cargo clippy --workspace --all-targets -- -D warnings
+echo "== crate graph";  tests/check_crate_graph.sh
+echo "== cargo test";   cargo test --workspace
+echo "== release build for conformance"; cargo build --release
+echo "== conformance (Python oracles)"
+ISOTHERM_BIN="$PWD/target/release/isotherm" "$venv/bin/python" -m pytest -q tests/conformance
