@@ -128,6 +128,13 @@ impl BagWriter {
             .profile("ros2")
             .library("isotherm-sequence")
             .compression(None)
+            // mcap 0.24 writes the summary's schema/channel copies in HashMap order, which makes
+            // bags differ run to run; they are optional (the data section has them), so skip them.
+            // Without them a chunk index would point readers at channels they cannot resolve, so
+            // the file is unchunked: readers scan it linearly (valid MCAP, deterministic bytes).
+            .use_chunks(false)
+            .repeat_schemas(false)
+            .repeat_channels(false)
             .create(BufWriter::new(file))
             .map_err(|e| bag_error(&mcap_path, e))?;
         Ok(Self {

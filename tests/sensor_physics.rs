@@ -1,0 +1,200 @@
+//! Sensor-model physics against analytic predictions: the τ step response, rolling-shutter
+//! shear, counts→temperature radiometry, NETD, and determinism across thread counts.
+
+mod common;
+use common::{small_scenario, TempDir};
+use isotherm_sequence::{image_io, layout, Sequence};
+use isotherm_sim::generate::{generate, GenerateOptions};
+use isotherm_sim::scenario::LoadedScenario;
+use std::path::Path;
+
+fn run(dir: &TempDir, scenario: &str, frames: Option<usize>) -> Sequence {
+    let path = dir.write("scenario.toml", scenario);
+    let loaded = LoadedScenario::load(&path).unwrap();
+    let out = dir.path().join("seq");
+    generate(&loaded, &GenerateOptions { out: out.clone(), force: true, seed: None, frames }, &|_, _| {}).unwrap();
+    Sequence::open(&out).unwrap()
+}
+
+/// A camera inside a blackbody sphere (every pixel sees `temperature_k`), noise and FPN off.
+fn uniform_scene(dir: &TempDir, temperature_k: f64, netd_k: f64, heating: &str) -> String {
+    dir.write(
+        "sphere.toml",
+        &format!("[environment]\nreflected_temperature_k = 0.0\n[[object]]\nname = \"bb\"\nshape = \"sphere\"\nradius_m = 5.0\nposition_m = [0.0, 0.0, 1.0]\nmaterial = {{ emissivity = 1.0, temperature = {{ value_k = {temperature_k} }} {heating} }}\n"),
+    );
+    format!(
+        r#"name = "uniform"
+seed = 1
+duration_s = 0.4
+[scene]
+file = "sphere.toml"
+[trajectory.xyz_shake]
+center_m = [0.0, 0.0, 1.0]
+look_at_m = [1.0, 0.0, 1.0]
+amplitude_m = [0.0, 0.0, 0.0]
+frequency_hz = [1.0, 1.0, 1.0]
+[camera]
+width = 32
+height = 24
+rate_hz = RATE
+[camera.microbolometer]
+line_time_s = 0.0
+min_samples_per_frame = 32
+[camera.fpn]
+column_counts_per_k = 0.0
+shading_counts_per_k = 0.0
+pixel_counts_per_k = 0.0
+global_counts_per_k = 0.0
+residual_counts = 0.0
+gain_sigma = 0.0
+[camera.noise]
+netd_k = {netd_k}
+dead_pixel_fraction = 0.0
+hot_pixel_fraction = 0.0
+[depth]
+enabled = false
+[imu]
+enabled = false
+[output]
+rosbag = false
+"#
+    )
+}
+
+#[test]
+fn temperature_step_gives_one_minus_exp_response() {
+    let dir = TempDir::new("step");
+    let tau = 0.008;
+    let scenario =
+        uniform_scene(&dir, 295.0, 0.0, ", heating = { start_s = 0.1, delta_k = 10.0, time_constant_s = 1e-7 }").replace("RATE", "1000.0");
+    let seq = run(&dir, &scenario, Some(160));
+    let value = |i: usize| {
+        image_io::read_exr(&seq.dir.join(layout::GT_SIGNAL_DIR).join(layout::frame_file_name(i, "exr"))).unwrap().data[100] as f64
+    };
+    let (before, after) = (value(50), value(159));
+    for (i, frame) in seq.frames.iter().enumerate().skip(101).take(40) {
+        let t = frame.first_row_ns as f64 * 1e-9 - 0.1;
+        let expected = 1.0 - (-t / tau).exp();
+        let measured = (value(i) - before) / (after - before);
+        assert!((measured - expected).abs() < 0.01, "t = {t}: {measured} vs {expected}");
+    }
+}
+
+#[test]
+fn counts_recover_temperature_within_50_mk_and_noise_matches_netd() {
+    let dir = TempDir::new("radiometry");
+    for t in [260.0, 275.0, 290.0, 305.0, 318.0, 330.0] {
+        let seq = run(&dir, &uniform_scene(&dir, t, 0.0, "").replace("RATE", "30.0"), Some(2));
+        let r = seq.calibration.cam0.thermal.radiometry;
+        let raw = seq.raw_frame(&seq.frames[1]).unwrap();
+        for &s in &raw.data {
+            let recovered = r.temperature_k(f64::from(s));
+            assert!((recovered - t).abs() < 0.05, "{t} K: recovered {recovered}");
+        }
+    }
+    let netd = 0.04;
+    let seq = run(
+        &dir,
+        &uniform_scene(&dir, 300.0, netd, "").replace("RATE", "30.0").replace("width = 32\nheight = 24", "width = 128\nheight = 96"),
+        Some(6),
+    );
+    let thermal = &seq.calibration.cam0.thermal;
+    let (l300, dl300) = {
+        let band = isotherm_sim::radiometry::BandRadiance::new(&Default::default());
+        band.radiance_and_derivative(300.0)
+    };
+    let _ = l300;
+    let counts_per_k = thermal.counts_per_radiance * dl300;
+    let mut values = Vec::new();
+    for f in &seq.frames {
+        values.extend(seq.raw_frame(f).unwrap().data.iter().map(|&v| f64::from(v)));
+    }
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64).sqrt();
+    let measured_netd = std / counts_per_k;
+    assert!((measured_netd - netd).abs() / netd < 0.05, "measured NETD {measured_netd} K");
+}
+
+#[test]
+fn rolling_shutter_shears_a_vertical_edge_by_the_predicted_pixels_per_row() {
+    let dir = TempDir::new("shear");
+    dir.write(
+        "edge.toml",
+        "[environment]\nsky_zenith_k = 280.0\nsky_horizon_k = 280.0\nground_k = 280.0\n\
+         [[object]]\nname = \"hot\"\nshape = \"plane\"\nsize_m = [10.0, 10.0]\nposition_m = [5.0, 5.0, 1.0]\nrotation_deg = [90.0, 0.0, -90.0]\nmaterial = { emissivity = 1.0, temperature = { value_k = 310.0 } }\n\
+         [[object]]\nname = \"cold\"\nshape = \"plane\"\nsize_m = [10.0, 10.0]\nposition_m = [5.0, -5.0, 1.0]\nrotation_deg = [90.0, 0.0, -90.0]\nmaterial = { emissivity = 1.0, temperature = { value_k = 290.0 } }\n",
+    );
+    let omega = 2.0;
+    let (rate, line_time) = (30.0, 100e-6);
+    let t_center = 3.0 / rate + 0.5 * 255.0 * line_time;
+    let mut points = String::new();
+    for k in 0..=30 {
+        let t = k as f64 * 0.01;
+        let yaw = omega * (t - t_center);
+        // world_from_camera: camera z = (cos, sin, 0), x = (sin, -cos, 0), y = (0, 0, -1).
+        let m = nalgebra::Matrix3::new(yaw.sin(), 0.0, yaw.cos(), -yaw.cos(), 0.0, yaw.sin(), 0.0, -1.0, 0.0);
+        let q = nalgebra::UnitQuaternion::from_matrix(&m);
+        points.push_str(&format!(
+            "[[trajectory.waypoints.points]]\nt_s = {t}\nposition_m = [0.0, 0.0, 1.0]\nquaternion_xyzw = [{}, {}, {}, {}]\n",
+            q.i, q.j, q.k, q.w
+        ));
+    }
+    let scenario = format!(
+        "name = \"shear\"\nduration_s = 0.25\n[scene]\nfile = \"edge.toml\"\n[camera]\nwidth = 320\nheight = 256\nrate_hz = {rate}\ndistortion = [0.0, 0.0, 0.0, 0.0]\n[camera.microbolometer]\nline_time_s = {line_time}\n[depth]\nenabled = false\n[imu]\nenabled = false\n[output]\nrosbag = false\n{points}"
+    );
+    let seq = run(&dir, &scenario, Some(4));
+    let signal = seq.groundtruth_image(layout::GT_SIGNAL_DIR, 3).unwrap();
+    let fx = seq.calibration.cam0.intrinsics[0];
+    let (lo, hi) =
+        (signal.data.iter().cloned().fold(f32::INFINITY, f32::min), signal.data.iter().cloned().fold(f32::NEG_INFINITY, f32::max));
+    let half = f64::from(0.5 * (lo + hi));
+    let edge: Vec<(f64, f64)> = (20..236)
+        .map(|row| {
+            let r = &signal.data[row * 320..(row + 1) * 320];
+            let col = (1..320).find(|&c| (f64::from(r[c - 1]) - half) * (f64::from(r[c]) - half) <= 0.0).unwrap();
+            let (a, b) = (f64::from(r[col - 1]), f64::from(r[col]));
+            (row as f64, col as f64 - 1.0 + (half - a) / (b - a))
+        })
+        .collect();
+    let n = edge.len() as f64;
+    let (mx, my) = (edge.iter().map(|e| e.0).sum::<f64>() / n, edge.iter().map(|e| e.1).sum::<f64>() / n);
+    let slope = edge.iter().map(|e| (e.0 - mx) * (e.1 - my)).sum::<f64>() / edge.iter().map(|e| (e.0 - mx).powi(2)).sum::<f64>();
+    let predicted = omega * fx * line_time;
+    assert!((slope - predicted).abs() / predicted < 0.03, "shear {slope} px/row, predicted {predicted}");
+}
+
+fn files(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = entry.path();
+        if p.is_dir() {
+            out.extend(files(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn outputs_are_byte_identical_with_one_and_two_threads() {
+    let dir = TempDir::new("determinism");
+    let path = dir.write("scenario.toml", &small_scenario());
+    let loaded = LoadedScenario::load(&path).unwrap();
+    let mut trees = Vec::new();
+    for threads in [1, 2] {
+        let out = dir.path().join(format!("seq{threads}"));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| generate(&loaded, &GenerateOptions { out: out.clone(), force: true, seed: None, frames: None }, &|_, _| {}))
+            .unwrap();
+        trees.push(out);
+    }
+    let (a, b) = (files(&trees[0]), files(&trees[1]));
+    assert_eq!(a.len(), b.len());
+    assert!(a.len() > 20);
+    for (fa, fb) in a.iter().zip(&b) {
+        assert_eq!(fa.strip_prefix(&trees[0]).unwrap(), fb.strip_prefix(&trees[1]).unwrap());
+        assert!(std::fs::read(fa).unwrap() == std::fs::read(fb).unwrap(), "{} differs", fa.display());
+    }
+}
