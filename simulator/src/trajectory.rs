@@ -574,4 +574,27 @@ mod tests {
         // y (down) points to -z in the world for a level camera.
         assert!((pose.rotation * Vector3::y()).z < -0.99);
     }
+
+    #[test]
+    fn tum_spline_passes_through_the_poses() {
+        let poses: Vec<isotherm_sequence::StampedPose> = (0..8)
+            .map(|i| {
+                let t = i as f64 * 0.2;
+                isotherm_sequence::StampedPose {
+                    timestamp_ns: (1e9 + t * 1e9) as i64,
+                    pose: Pose::from_parts(
+                        Translation3::new(t.sin(), t * 0.3, 1.0),
+                        UnitQuaternion::from_euler_angles(0.1 * t, -0.2 * t, 0.5 * t),
+                    ),
+                }
+            })
+            .collect();
+        let config = TrajectoryConfig { tum: Some(TumConfig { path: "x.tum".into(), subsample: 1 }), ..Default::default() };
+        let traj = Trajectory::new(&config, 0, Some(&poses)).unwrap();
+        for (i, p) in poses.iter().enumerate() {
+            let q = traj.pose(i as f64 * 0.2);
+            assert!((q.translation.vector - p.pose.translation.vector).norm() < 1e-9);
+            assert!(q.rotation.angle_to(&p.pose.rotation) < 1e-9);
+        }
+    }
 }

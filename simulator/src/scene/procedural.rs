@@ -195,3 +195,20 @@ pub fn generate(config: &ProceduralRoomConfig, scenario_seed: u64) -> SceneFile 
         object: objects,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rooms_are_deterministic_per_seed_and_enclose_the_centre() {
+        let config = ProceduralRoomConfig { seed: 0, desks: 2, people: 1 };
+        assert_eq!(generate(&config, 5), generate(&config, 5));
+        assert_ne!(generate(&config, 5), generate(&config, 6));
+        let scene = crate::scene::Scene::build(&generate(&config, 5), std::path::Path::new("."), 5).unwrap();
+        let origin = nalgebra::Vector3::new(0.0, 0.0, 1.2);
+        for dir in [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]] {
+            assert!(scene.intersect(&origin, &nalgebra::Vector3::from(dir), 1e-6).is_some(), "ray {dir:?} escapes the room");
+        }
+    }
+}
