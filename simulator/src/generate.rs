@@ -86,18 +86,23 @@ struct CameraRig<'a> {
 }
 
 impl CameraRig<'_> {
-    fn render_row(&self, row: usize, pose: &Pose, t_s: f64, render_index: u64, out: &mut [f64]) {
-        let (w, spp) = (self.camera.width, self.rays.samples_per_pixel);
+    fn render_pixel(&self, i: usize, pose: &Pose, t_s: f64, render_index: u64) -> f64 {
+        let spp = self.rays.samples_per_pixel;
+        let pixels = (self.camera.width * self.camera.height * spp) as u64;
         let origin = pose.translation.vector;
-        let pixels = (w * self.camera.height * spp) as u64;
-        for (col, value) in out.iter_mut().enumerate() {
-            let i = row * w + col;
-            let mut sum = 0.0;
-            for s in 0..spp {
+        let sum: f64 = (0..spp)
+            .map(|s| {
                 let dir = pose.rotation * self.rays.samples[i * spp + s];
-                sum += self.renderer.primary(&origin, &dir, t_s, render_index * pixels + (i * spp + s) as u64).radiance;
-            }
-            *value = sum / spp as f64;
+                self.renderer.primary(&origin, &dir, t_s, render_index * pixels + (i * spp + s) as u64).radiance
+            })
+            .sum();
+        sum / spp as f64
+    }
+
+    fn render_row(&self, row: usize, pose: &Pose, t_s: f64, render_index: u64, out: &mut [f64]) {
+        let w = self.camera.width;
+        for (col, value) in out.iter_mut().enumerate() {
+            *value = self.render_pixel(row * w + col, pose, t_s, render_index);
         }
     }
 
@@ -111,11 +116,9 @@ impl CameraRig<'_> {
                 let t = readout.time_s(0, row);
                 self.render_row(row, &self.trajectory.pose(t), t, render_index, &mut values);
             } else {
-                for col in 0..w {
+                for (col, value) in values.iter_mut().enumerate() {
                     let t = readout.time_s(col, row);
-                    let mut one = vec![0.0; w];
-                    self.render_row(row, &self.trajectory.pose(t), t, render_index, &mut one);
-                    values[col] = one[col];
+                    *value = self.render_pixel(row * w + col, &self.trajectory.pose(t), t, render_index);
                 }
             }
             for (o, v) in out.iter_mut().zip(values) {
