@@ -30,7 +30,7 @@ fn assert_rejected(name: &str, scenario: &str, needles: &[&str]) {
 
 #[test]
 fn malformed_toml_names_file_and_line() {
-    assert_rejected("malformed", &small_scenario().replace("radius_m = 2.2", "radius_m = = 2.2"), &["scenario.toml:", "13"]);
+    assert_rejected("malformed", &small_scenario().replace("radius_m = 2.2", "radius_m = = 2.2"), &["scenario.toml:11", "invalid string"]);
 }
 
 #[test]
@@ -38,7 +38,7 @@ fn unknown_key_is_rejected_with_its_name_and_line() {
     assert_rejected(
         "unknown",
         &small_scenario().replace("hfov_deg = 50.0", "hfov_deg = 50.0\nexposure_ms = 3"),
-        &["scenario.toml:", "exposure_ms"],
+        &["scenario.toml:", "exposure_ms", "unknown field"],
     );
 }
 
