@@ -99,11 +99,7 @@ fn counts_recover_temperature_within_50_mk_and_noise_matches_netd() {
         Some(6),
     );
     let thermal = &seq.calibration.cam0.thermal;
-    let (l300, dl300) = {
-        let band = isotherm_sim::radiometry::BandRadiance::new(&Default::default());
-        band.radiance_and_derivative(300.0)
-    };
-    let _ = l300;
+    let dl300 = isotherm_sim::radiometry::BandRadiance::new(&Default::default()).radiance_and_derivative(300.0).1;
     let counts_per_k = thermal.counts_per_radiance * dl300;
     let mut values = Vec::new();
     for f in &seq.frames {
