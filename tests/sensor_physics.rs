@@ -195,17 +195,16 @@ fn outputs_are_byte_identical_with_one_and_two_threads() {
     }
 }
 
-/// Acceptance criterion not yet met: with pixel-centre sampling, edges crossing a pixel are
-/// steps in time and the piecewise-linear interpolation converges only to first order
-/// (measured: 35 mK RMS at 0.5 px/sample vs 0.25, 19 mK at 0.25 vs 0.125). Run with
-/// `cargo test -- --ignored`; MOTION_A/MOTION_B override the two sampling densities.
+/// "Use enough temporal samples that doubling them changes the output by less than a tenth of
+/// the NETD": the quickstart (full resolution, handheld orbit) at the default sampling density
+/// against twice as many renders per frame, RMS over the frame in kelvin at 300 K.
 #[test]
-#[ignore = "known gap: first-order convergence at edges, see the doc comment"]
 fn doubling_the_temporal_samples_changes_the_signal_by_less_than_a_tenth_of_netd() {
     let dir = TempDir::new("convergence");
-    let base = small_scenario().replace("width = 64\nheight = 48", "width = 160\nheight = 128");
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/quickstart.toml")).unwrap();
+    let default_motion = isotherm_sim::microbolometer::MicrobolometerConfig::default().max_motion_px_per_sample;
     let mut images = Vec::new();
-    for motion in [std::env::var("MOTION_A").unwrap_or("0.5".into()), std::env::var("MOTION_B").unwrap_or("0.25".into())] {
+    for motion in [default_motion, default_motion / 2.0] {
         let scenario = base.replace("line_time_s = 27.8e-6", &format!("line_time_s = 27.8e-6\nmax_motion_px_per_sample = {motion}"));
         let seq = run(&dir, &format!("{scenario}\n[output]\nrosbag = false\n"), Some(3));
         images.push(seq.groundtruth_image(layout::GT_SIGNAL_DIR, 2).unwrap().data);
@@ -214,5 +213,6 @@ fn doubling_the_temporal_samples_changes_the_signal_by_less_than_a_tenth_of_netd
     let per_kelvin = band.radiance_and_derivative(300.0).1;
     let n = images[0].len() as f64;
     let rms_k = (images[0].iter().zip(&images[1]).map(|(a, b)| (f64::from(a - b) / per_kelvin).powi(2)).sum::<f64>() / n).sqrt();
+    eprintln!("RMS change {rms_k:.5} K");
     assert!(rms_k < 0.004, "RMS change {rms_k} K");
 }

@@ -11,7 +11,7 @@ use crate::adc::{agc, Adc};
 use crate::camera::{PinholeRadtan, RayTable};
 use crate::error::{Result, SimError};
 use crate::fpn::FixedPatternNoise;
-use crate::microbolometer::{samples_for_interval, FocalPlane};
+use crate::microbolometer::{samples_for_interval, FocalPlane, Incident, IncidentSource};
 use crate::noise::{PixelDefect, TemporalNoise};
 use crate::nuc::{NucController, SensorTemperature};
 use crate::radiometry::BandRadiance;
@@ -86,17 +86,17 @@ struct CameraRig<'a> {
 }
 
 impl CameraRig<'_> {
+    /// Incident radiance of sub-pixel sample `sub` (pixel·spp + s).
+    fn incident(&self, sub: usize, pose: &Pose, t_s: f64, render_index: u64) -> Incident {
+        let subs = self.rays.samples.len() as u64;
+        let dir = pose.rotation * self.rays.samples[sub];
+        let hit = self.renderer.primary(&pose.translation.vector, &dir, t_s, render_index * subs + sub as u64);
+        Incident { radiance: hit.radiance, surface: hit.surface }
+    }
+
     fn render_pixel(&self, i: usize, pose: &Pose, t_s: f64, render_index: u64) -> f64 {
         let spp = self.rays.samples_per_pixel;
-        let pixels = (self.camera.width * self.camera.height * spp) as u64;
-        let origin = pose.translation.vector;
-        let sum: f64 = (0..spp)
-            .map(|s| {
-                let dir = pose.rotation * self.rays.samples[i * spp + s];
-                self.renderer.primary(&origin, &dir, t_s, render_index * pixels + (i * spp + s) as u64).radiance
-            })
-            .sum();
-        sum / spp as f64
+        (0..spp).map(|s| self.incident(i * spp + s, pose, t_s, render_index).radiance).sum::<f64>() / spp as f64
     }
 
     fn render_row(&self, row: usize, pose: &Pose, t_s: f64, render_index: u64, out: &mut [f64]) {
@@ -140,6 +140,31 @@ impl CameraRig<'_> {
             })
             .collect();
         results.into_iter().unzip()
+    }
+}
+
+/// Surface key of the closed shutter.
+const SHUTTER_SURFACE: u64 = u64::MAX;
+
+/// The scene as seen during one microbolometer step: poses between the step's end points are
+/// interpolated (lerp/slerp — the step is a few ms, far below the trajectory's bandwidth).
+struct StepSource<'a, F: Fn(f64) -> Option<f64> + Sync> {
+    rig: &'a CameraRig<'a>,
+    t0: f64,
+    t1: f64,
+    pose0: Pose,
+    pose1: Pose,
+    render_index: u64,
+    shutter: &'a F,
+}
+
+impl<F: Fn(f64) -> Option<f64> + Sync> IncidentSource for StepSource<'_, F> {
+    fn incident(&self, sub: usize, t_s: f64) -> Incident {
+        if let Some(radiance) = (self.shutter)(t_s) {
+            return Incident { radiance, surface: SHUTTER_SURFACE };
+        }
+        let pose = if t_s >= self.t1 { self.pose1 } else { self.pose0.lerp_slerp(&self.pose1, (t_s - self.t0) / (self.t1 - self.t0)) };
+        self.rig.incident(sub, &pose, t_s, self.render_index)
     }
 }
 
@@ -277,10 +302,10 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
         }
         let mut render_index: u64 = 0;
         let initial_pose = trajectory.pose(0.0);
-        let mut initial = vec![0.0; n_pixels];
-        initial.par_chunks_mut(w).enumerate().for_each(|(row, out)| rig.render_row(row, &initial_pose, 0.0, 0, out));
+        let initial: Vec<Incident> =
+            (0..rig.rays.samples.len()).into_par_iter().map(|sub| rig.incident(sub, &initial_pose, 0.0, 0)).collect();
         render_index += 1;
-        let mut plane = FocalPlane::new(w, m.tau_s, 0.0, initial);
+        let mut plane = FocalPlane::new(w, rig.rays.samples_per_pixel, m.tau_s, 0.0, initial);
         let focal_px = camera.intrinsics[0].max(camera.intrinsics[1]);
         let half_diagonal_px = 0.5 * ((w * w + h * h) as f64).sqrt();
         let mut min_depth_m = 0.3;
@@ -296,21 +321,28 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
             let readout = Readout { first_row_s: t_k, line_time_s: m.line_time_s, pixel_time_s: m.pixel_time_s };
             let n_samples = samples_for_interval(m, &trajectory, t_k, t_next, focal_px, half_diagonal_px, min_depth_m);
             let mut signal = vec![f64::NAN; n_pixels];
+            let event = nuc.current;
+            let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
+            let mut pose_start = trajectory.pose(t_k);
             for j in 1..=n_samples {
                 let t = t_k + (t_next - t_k) * j as f64 / n_samples as f64;
-                let shutter = nuc.shutter_closed(t).then(|| band.radiance(sensor.at(t)));
-                let pose = trajectory.pose(t);
-                let index = render_index;
-                let render = |row: usize, out: &mut [f64]| match shutter {
-                    Some(l) => out.fill(l),
-                    None => rig.render_row(row, &pose, t, index, out),
+                let pose_end = trajectory.pose(t);
+                let source = StepSource {
+                    rig: &rig,
+                    t0: plane.time_s(),
+                    t1: t,
+                    pose0: pose_start,
+                    pose1: pose_end,
+                    render_index,
+                    shutter: &shutter,
                 };
-                plane.step(t, &readout, &render, &mut signal);
+                plane.step(t, &readout, &source, &mut signal);
                 render_index += 1;
                 summary.renders += 1;
-                if shutter.is_none() {
-                    summary.primary_rays += (n_pixels * rig.rays.samples_per_pixel) as u64;
+                if shutter(t).is_none() {
+                    summary.primary_rays += rig.rays.samples.len() as u64;
                 }
+                pose_start = pose_end;
             }
             let t_mid = readout.mid_s(w, h);
             let offsets = fpn.offsets(nuc.drift_k(t_mid, &sensor), nuc.current.index);

@@ -136,6 +136,13 @@ pub struct NucEvent {
     pub sensor_k: f64,
 }
 
+impl NucEvent {
+    /// Whether the shutter covers the array at `t_s`.
+    pub fn covers(&self, t_s: f64) -> bool {
+        t_s >= self.start_s && t_s < self.end_s
+    }
+}
+
 /// Decides corrections frame by frame.
 pub struct NucController {
     config: NucConfig,
@@ -180,7 +187,7 @@ impl NucController {
 
     /// Whether the shutter covers the array at `t_s`.
     pub fn shutter_closed(&self, t_s: f64) -> bool {
-        t_s >= self.current.start_s && t_s < self.current.end_s
+        self.current.covers(t_s)
     }
 
     /// Focal-plane drift since the correction in force, K.

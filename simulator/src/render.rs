@@ -73,6 +73,14 @@ pub struct PrimaryHit {
     pub distance_m: f64,
     /// |cos| of the incidence angle at the first surface.
     pub cos_incidence: f64,
+    /// Identifies the surfaces along the path (primary object and mirror bounces; 0 = sky).
+    /// Radiance is smooth in time while it stays the same and may jump when it changes, which
+    /// the microbolometer integration uses to locate edge crossings.
+    pub surface: u64,
+}
+
+fn surface_key(object: u32, reflected: u64) -> u64 {
+    (u64::from(object) + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ reflected.rotate_left(17)
 }
 
 /// Shades rays in a scene.
@@ -115,7 +123,7 @@ impl<'a> Renderer<'a> {
 
     fn trace(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, t_s: f64, bounces: usize, key: u64, first_diffuse: bool) -> PrimaryHit {
         let Some(hit) = self.scene.intersect(origin, dir, RAY_EPSILON_M) else {
-            return PrimaryHit { radiance: self.background(dir), distance_m: f64::INFINITY, cos_incidence: 0.0 };
+            return PrimaryHit { radiance: self.background(dir), distance_m: f64::INFINITY, cos_incidence: 0.0, surface: 0 };
         };
         let object = &self.scene.objects[hit.object as usize];
         let point = origin + dir * hit.t;
@@ -124,6 +132,7 @@ impl<'a> Renderer<'a> {
         let cos_incidence = (-dir.dot(&hit.normal)).clamp(0.0, 1.0);
         let emissivity = object.material.emissivity(cos_incidence);
         let emitted = emissivity * self.band.radiance(temperature_k);
+        let mut reflected_surface = 0;
         let reflected = if emissivity >= 1.0 {
             0.0
         } else if bounces == 0 {
@@ -133,7 +142,9 @@ impl<'a> Renderer<'a> {
             match object.material.reflection() {
                 Reflection::Specular => {
                     let mirror = dir - hit.normal * (2.0 * dir.dot(&hit.normal));
-                    self.trace(&start, &mirror, t_s, bounces - 1, key.wrapping_mul(31).wrapping_add(1), first_diffuse).radiance
+                    let bounce = self.trace(&start, &mirror, t_s, bounces - 1, key.wrapping_mul(31).wrapping_add(1), first_diffuse);
+                    reflected_surface = bounce.surface;
+                    bounce.radiance
                 }
                 Reflection::Diffuse => match self.config.reflection {
                     ReflectionMode::Environment => self.reflected_ambient,
@@ -162,6 +173,6 @@ impl<'a> Renderer<'a> {
         } else {
             surface
         };
-        PrimaryHit { radiance, distance_m: hit.t, cos_incidence }
+        PrimaryHit { radiance, distance_m: hit.t, cos_incidence, surface: surface_key(hit.object, reflected_surface) }
     }
 }
