@@ -7,18 +7,14 @@
 //! staging directory that is renamed into place after the manifest, so only complete
 //! sequences ever appear under the requested name.
 
-use crate::adc::{agc, Adc};
-use crate::camera::{PinholeRadtan, RayTable};
+use crate::adc::{agc, Agc};
 use crate::error::{Result, SimError};
-use crate::fpn::FixedPatternNoise;
-use crate::microbolometer::{samples_for_interval, FocalPlane, Incident, IncidentSource};
-use crate::noise::{PixelDefect, TemporalNoise};
-use crate::nuc::{NucController, SensorTemperature};
+use crate::imu::ImuSimulation;
 use crate::radiometry::BandRadiance;
-use crate::render::Renderer;
-use crate::rolling_shutter::{to_ns, Readout};
+use crate::rolling_shutter::to_ns;
 use crate::scenario::{LoadedScenario, Scenario};
 use crate::scene::Scene;
+use crate::thermal_camera::ThermalCamera;
 use crate::trajectory::Trajectory;
 use isotherm_sequence::bag::{BagWriter, StaticTransform};
 use isotherm_sequence::calibration::pose_to_matrix;
@@ -29,7 +25,6 @@ use isotherm_sequence::{
     image_io, records, Calibration, CameraCalibration, DepthCalibration, FrameRecord, GrayImageF32, GrayImageU16, ImuCalibration, Manifest,
     Pose, StampedPose, ThermalCalibration,
 };
-use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// Options of one generation run.
@@ -78,96 +73,6 @@ pub fn generator() -> Generator {
     }
 }
 
-struct CameraRig<'a> {
-    camera: PinholeRadtan,
-    rays: RayTable,
-    renderer: Renderer<'a>,
-    trajectory: &'a Trajectory,
-}
-
-impl CameraRig<'_> {
-    /// Incident radiance of sub-pixel sample `sub` (pixel·spp + s).
-    fn incident(&self, sub: usize, pose: &Pose, t_s: f64, render_index: u64) -> Incident {
-        let subs = self.rays.samples.len() as u64;
-        let dir = pose.rotation * self.rays.samples[sub];
-        let hit = self.renderer.primary(&pose.translation.vector, &dir, t_s, render_index * subs + sub as u64);
-        Incident { radiance: hit.radiance, surface: hit.surface }
-    }
-
-    fn render_pixel(&self, i: usize, pose: &Pose, t_s: f64, render_index: u64) -> f64 {
-        let spp = self.rays.samples_per_pixel;
-        (0..spp).map(|s| self.incident(i * spp + s, pose, t_s, render_index).radiance).sum::<f64>() / spp as f64
-    }
-
-    fn render_row(&self, row: usize, pose: &Pose, t_s: f64, render_index: u64, out: &mut [f64]) {
-        let w = self.camera.width;
-        for (col, value) in out.iter_mut().enumerate() {
-            *value = self.render_pixel(row * w + col, pose, t_s, render_index);
-        }
-    }
-
-    /// Sharp radiance with every row (and pixel) at its own readout time.
-    fn render_rolling(&self, readout: &Readout, render_index: u64) -> Vec<f32> {
-        let w = self.camera.width;
-        let mut image = vec![0.0f32; w * self.camera.height];
-        image.par_chunks_mut(w).enumerate().for_each(|(row, out)| {
-            let mut values = vec![0.0; w];
-            if readout.pixel_time_s == 0.0 {
-                let t = readout.time_s(0, row);
-                self.render_row(row, &self.trajectory.pose(t), t, render_index, &mut values);
-            } else {
-                for (col, value) in values.iter_mut().enumerate() {
-                    let t = readout.time_s(col, row);
-                    *value = self.render_pixel(row * w + col, &self.trajectory.pose(t), t, render_index);
-                }
-            }
-            for (o, v) in out.iter_mut().zip(values) {
-                *o = v as f32;
-            }
-        });
-        image
-    }
-
-    /// Exact depth (z) and incidence cosine at the pixel centres, global shutter.
-    fn render_depth(&self, pose: &Pose, t_s: f64) -> (Vec<f32>, Vec<f32>) {
-        let n = self.camera.width * self.camera.height;
-        let results: Vec<(f32, f32)> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let ray = self.rays.centre[i];
-                let hit = self.renderer.primary(&pose.translation.vector, &(pose.rotation * ray), t_s, u64::MAX - i as u64);
-                ((hit.distance_m * ray.z) as f32, hit.cos_incidence as f32)
-            })
-            .collect();
-        results.into_iter().unzip()
-    }
-}
-
-/// Surface key of the closed shutter.
-const SHUTTER_SURFACE: u64 = u64::MAX;
-
-/// The scene as seen during one microbolometer step: poses between the step's end points are
-/// interpolated (lerp/slerp — the step is a few ms, far below the trajectory's bandwidth).
-struct StepSource<'a, F: Fn(f64) -> Option<f64> + Sync> {
-    rig: &'a CameraRig<'a>,
-    t0: f64,
-    t1: f64,
-    pose0: Pose,
-    pose1: Pose,
-    render_index: u64,
-    shutter: &'a F,
-}
-
-impl<F: Fn(f64) -> Option<f64> + Sync> IncidentSource for StepSource<'_, F> {
-    fn incident(&self, sub: usize, t_s: f64) -> Incident {
-        if let Some(radiance) = (self.shutter)(t_s) {
-            return Incident { radiance, surface: SHUTTER_SURFACE };
-        }
-        let pose = if t_s >= self.t1 { self.pose1 } else { self.pose0.lerp_slerp(&self.pose1, (t_s - self.t0) / (self.t1 - self.t0)) };
-        self.rig.incident(sub, &pose, t_s, self.render_index)
-    }
-}
-
 fn load_scene(scenario: &Scenario, loaded: &LoadedScenario) -> Result<Scene> {
     if let Some(room) = &scenario.scene.procedural_room {
         let file = crate::scene::procedural::generate(room, scenario.seed);
@@ -193,6 +98,27 @@ fn load_trajectory(scenario: &Scenario, loaded: &LoadedScenario) -> Result<Traje
     Ok(trajectory)
 }
 
+/// Where a run writes: the staging directory, the bag, and the IMU messages still to interleave.
+struct Outputs<'a> {
+    dir: PathBuf,
+    bag: Option<BagWriter>,
+    imu: Option<&'a ImuSimulation>,
+    imu_cursor: usize,
+}
+
+impl Outputs<'_> {
+    /// Writes the bag's IMU messages up to `until_ns`, keeping the bag in time order.
+    fn flush_imu(&mut self, until_ns: i64) -> Result<()> {
+        if let (Some(bag), Some(sim)) = (self.bag.as_mut(), self.imu) {
+            while self.imu_cursor < sim.measured.len() && sim.measured[self.imu_cursor].timestamp_ns <= until_ns {
+                bag.write_imu("/imu0", "imu0", &sim.measured[self.imu_cursor])?;
+                self.imu_cursor += 1;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Runs the scenario and writes the sequence.
 pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Progress) -> Result<GenerateSummary> {
     let mut scenario = loaded.scenario.clone();
@@ -216,11 +142,8 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
     let staging = StagingDir::create(&options.out, options.force)?;
     let dir = staging.path().to_path_buf();
     let mut summary = GenerateSummary { out: options.out.clone(), ..Default::default() };
-    let mut bag = if scenario.output.rosbag {
-        Some(BagWriter::create(&dir.join(ROSBAG_DIR), &scenario.name.replace(|ch: char| !ch.is_ascii_alphanumeric(), "_"))?)
-    } else {
-        None
-    };
+    let bag_name = scenario.name.replace(|ch: char| !ch.is_ascii_alphanumeric(), "_");
+    let bag = if scenario.output.rosbag { Some(BagWriter::create(&dir.join(ROSBAG_DIR), &bag_name)?) } else { None };
 
     let imu = scenario.imu.enabled.then(|| crate::imu::simulate(&scenario.imu, &trajectory, scenario.duration_s, scenario.seed));
     if let Some(sim) = &imu {
@@ -230,18 +153,8 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
         summary.imu_samples = sim.measured.len();
     }
     let camera_from_imu = if scenario.imu.enabled { scenario.imu.camera_from_imu() } else { Pose::identity() };
-    let timeshift_s = if scenario.imu.enabled { scenario.imu.timeshift_cam_imu_s } else { 0.0 };
-    let mut imu_cursor = 0usize;
-    let mut flush_imu = |bag: &mut Option<BagWriter>, until_ns: i64| -> Result<()> {
-        if let (Some(bag), Some(sim)) = (bag.as_mut(), &imu) {
-            while imu_cursor < sim.measured.len() && sim.measured[imu_cursor].timestamp_ns <= until_ns {
-                bag.write_imu("/imu0", "imu0", &sim.measured[imu_cursor])?;
-                imu_cursor += 1;
-            }
-        }
-        Ok(())
-    };
-    if let Some(bag) = bag.as_mut() {
+    let mut out = Outputs { dir: dir.clone(), bag, imu: imu.as_ref(), imu_cursor: 0 };
+    if let Some(bag) = out.bag.as_mut() {
         let mut transforms =
             vec![StaticTransform { parent: "imu0".into(), child: "cam0".into(), parent_from_child: camera_from_imu.inverse() }];
         if scenario.depth.enabled {
@@ -249,199 +162,125 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
         }
         bag.write_tf_static(0, &transforms)?;
     }
-
     let band = BandRadiance::new(&c.band);
-    let mut calibration_camera = None;
-    if let Some(scene) = &scene {
-        let camera = PinholeRadtan::from_config(&c.geometry())?;
-        let rays = RayTable::new(&camera, c.render.subpixel_grid);
-        let renderer = Renderer::new(scene, &band, c.render.clone(), scenario.seed);
-        let rig = CameraRig { camera, rays, renderer, trajectory: &trajectory };
-        let adc = Adc::new(&c.adc, &band)?;
-        let (w, h) = (camera.width, camera.height);
-        let n_pixels = w * h;
-        let fpn = FixedPatternNoise::new(&c.fpn, w, h, scenario.seed);
-        let sensor = SensorTemperature::new(&c.sensor_temperature, scenario.duration_s + 1.0, scenario.seed)?;
-        let mut nuc = NucController::new(&c.nuc, &sensor)?;
-        let noise = TemporalNoise::new(&c.noise, n_pixels, scenario.seed)?;
-        let m = &c.microbolometer;
-        let cam_calibration = CameraCalibration {
-            camera_model: "pinhole".into(),
-            intrinsics: camera.intrinsics,
-            distortion_model: "radtan".into(),
-            distortion_coeffs: camera.distortion,
-            resolution: [w, h],
-            t_cam_imu: pose_to_matrix(&camera_from_imu),
-            timeshift_cam_imu: timeshift_s,
-            rostopic: "/cam0/image_raw".into(),
-            thermal: ThermalCalibration {
-                tau_s: m.tau_s,
-                line_time_s: m.line_time_s,
-                pixel_time_s: m.pixel_time_s,
-                frame_rate_hz: c.rate_hz,
-                adc_bits: c.adc.bits,
-                counts_per_radiance: adc.gain,
-                counts_offset: adc.offset,
-                radiometry: adc.radiometry,
-                netd_k: c.noise.netd_k,
-                band_um: c.band.response.first().zip(c.band.response.last()).map_or(c.band.band_um, |(a, b)| [a[0], b[0]]),
-            },
-        };
-
-        for folder in [CAM0_RAW_DIR, GT_RADIANCE_DIR, GT_SIGNAL_DIR, GT_FPN_DIR, GT_DEPTH_DIR, DEPTH0_DIR, CAM0_AGC_DIR] {
-            let wanted = match folder {
-                GT_DEPTH_DIR => scenario.output.ground_truth_images && scenario.depth.enabled,
-                GT_RADIANCE_DIR | GT_SIGNAL_DIR | GT_FPN_DIR => scenario.output.ground_truth_images,
-                DEPTH0_DIR => scenario.depth.enabled,
-                CAM0_AGC_DIR => c.adc.agc != crate::adc::Agc::None,
-                _ => true,
-            };
-            if wanted {
-                isotherm_sequence::atomic::create_dir(&dir.join(folder))?;
-            }
+    let calibration = match &scene {
+        Some(scene) => {
+            let mut camera = ThermalCamera::new(c, scene, &band, &trajectory, scenario.seed, scenario.duration_s)?;
+            let calibration = write_camera(&scenario, &mut camera, &mut out, n_frames, &camera_from_imu, &mut summary, progress)?;
+            (summary.renders, summary.primary_rays, summary.nuc_events) = (camera.renders, camera.primary_rays, camera.nuc_events());
+            Some(calibration)
         }
-        let mut render_index: u64 = 0;
-        let initial_pose = trajectory.pose(0.0);
-        let initial: Vec<Incident> =
-            (0..rig.rays.samples.len()).into_par_iter().map(|sub| rig.incident(sub, &initial_pose, 0.0, 0)).collect();
-        render_index += 1;
-        let mut plane = FocalPlane::new(w, rig.rays.samples_per_pixel, m.tau_s, 0.0, initial);
-        let focal_px = camera.intrinsics[0].max(camera.intrinsics[1]);
-        let half_diagonal_px = 0.5 * ((w * w + h * h) as f64).sqrt();
-        let mut min_depth_m = 0.3;
-        let mut last_counts: Option<Vec<u16>> = None;
-        let mut frames = Vec::with_capacity(n_frames);
-        let mut depth_frames = Vec::new();
-        let mut gt_poses = Vec::with_capacity(n_frames);
-        let noise_counts_per_k = adc.gain * adc.radiance_per_k_300;
-        for k in 0..n_frames {
-            let t_k = k as f64 / c.rate_hz;
-            let t_next = (k + 1) as f64 / c.rate_hz;
-            let frozen = nuc.update(t_k, &sensor);
-            let readout = Readout { first_row_s: t_k, line_time_s: m.line_time_s, pixel_time_s: m.pixel_time_s };
-            let n_samples = samples_for_interval(m, &trajectory, t_k, t_next, focal_px, half_diagonal_px, min_depth_m);
-            let mut signal = vec![f64::NAN; n_pixels];
-            let event = nuc.current;
-            let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
-            let mut pose_start = trajectory.pose(t_k);
-            for j in 1..=n_samples {
-                let t = t_k + (t_next - t_k) * j as f64 / n_samples as f64;
-                let pose_end = trajectory.pose(t);
-                let source = StepSource {
-                    rig: &rig,
-                    t0: plane.time_s(),
-                    t1: t,
-                    pose0: pose_start,
-                    pose1: pose_end,
-                    render_index,
-                    shutter: &shutter,
-                };
-                plane.step(t, &readout, &source, &mut signal);
-                render_index += 1;
-                summary.renders += 1;
-                if shutter(t).is_none() {
-                    summary.primary_rays += rig.rays.samples.len() as u64;
-                }
-                pose_start = pose_end;
-            }
-            let t_mid = readout.mid_s(w, h);
-            let offsets = fpn.offsets(nuc.drift_k(t_mid, &sensor), nuc.current.index);
-            let counts: Vec<u16> = match (&last_counts, frozen) {
-                (Some(last), true) => last.clone(),
-                _ => (0..n_pixels)
-                    .into_par_iter()
-                    .map(|i| match noise.defects[i] {
-                        PixelDefect::Dead => 0,
-                        defect => {
-                            let hot = if defect == PixelDefect::Hot { noise.hot_offset_counts() } else { 0.0 };
-                            let value = fpn.gain[i] * (adc.gain * signal[i] + adc.offset)
-                                + offsets[i]
-                                + noise_counts_per_k * noise.kelvin(k as u64, i, i / w, n_pixels)
-                                + hot;
-                            adc.quantise(value)
-                        }
-                    })
-                    .collect(),
-            };
-            if frozen {
-                summary.nuc_frames += 1;
-            }
-            let stamp_ns = to_ns(t_mid - timeshift_s);
-            let filename = frame_file_name(k, "png");
-            let raw = GrayImageU16 { width: w, height: h, data: counts };
-            image_io::write_png16(&dir.join(CAM0_RAW_DIR).join(&filename), &raw)?;
-            if let Some(agc_image) = agc(c.adc.agc, &raw.data, adc.max_count as u16) {
-                image_io::write_png8(&dir.join(CAM0_AGC_DIR).join(&filename), w, h, &agc_image)?;
-            }
-            frames.push(FrameRecord {
-                index: k,
-                timestamp_ns: stamp_ns,
-                first_row_ns: to_ns(t_k - timeshift_s),
-                line_time_ns: to_ns(m.line_time_s),
-                nuc: frozen,
-                filename: filename.clone(),
-            });
-            let mid_pose = trajectory.pose(t_mid);
-            gt_poses.push(StampedPose { timestamp_ns: stamp_ns, pose: mid_pose });
-            let (exact_z, cos_incidence) = rig.render_depth(&mid_pose, t_mid);
-            summary.primary_rays += n_pixels as u64;
-            min_depth_m = exact_z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0) as f64;
-            let exr_name = frame_file_name(k, "exr");
-            if scenario.output.ground_truth_images {
-                let sharp = rig.render_rolling(&readout, render_index);
-                render_index += 1;
-                summary.primary_rays += (n_pixels * rig.rays.samples_per_pixel) as u64;
-                for (folder, data) in [
-                    (GT_RADIANCE_DIR, sharp),
-                    (GT_SIGNAL_DIR, signal.iter().map(|&v| v as f32).collect()),
-                    (GT_FPN_DIR, offsets.iter().map(|&v| v as f32).collect()),
-                    (GT_DEPTH_DIR, exact_z.iter().map(|&z| if z.is_finite() { z } else { 0.0 }).collect()),
-                ] {
-                    if folder == GT_DEPTH_DIR && !scenario.depth.enabled {
-                        continue;
-                    }
-                    image_io::write_exr(&dir.join(folder).join(&exr_name), &GrayImageF32 { width: w, height: h, data })?;
-                }
-            }
-            let depth_image = scenario
-                .depth
-                .enabled
-                .then(|| crate::depth::measure(&scenario.depth, &exact_z, &cos_incidence, w, scenario.seed, k as u64, DEPTH_UNITS_PER_M));
-            if let Some(depth) = &depth_image {
-                image_io::write_png16(&dir.join(DEPTH0_DIR).join(&filename), &GrayImageU16 { width: w, height: h, data: depth.clone() })?;
-                depth_frames.push(DepthFrameRecord { index: k, timestamp_ns: stamp_ns, filename: filename.clone() });
-            }
-            flush_imu(&mut bag, stamp_ns)?;
-            if let Some(bag) = bag.as_mut() {
-                bag.write_mono16("/cam0/image_raw", "cam0", stamp_ns, &raw)?;
-                bag.write_camera_info("/cam0/camera_info", "cam0", stamp_ns, &cam_calibration)?;
-                if let Some(depth) = &depth_image {
-                    let metres: Vec<f32> =
-                        depth.iter().map(|&d| if d == 0 { f32::NAN } else { (f64::from(d) / DEPTH_UNITS_PER_M) as f32 }).collect();
-                    bag.write_float_image("/depth0/image", "depth0", stamp_ns, w, h, &metres)?;
-                }
-                bag.write_pose("/groundtruth/pose", "world", stamp_ns, &mid_pose)?;
-            }
-            last_counts = Some(raw.data);
-            progress(k + 1, n_frames);
-        }
-        records::write_frames_csv(&dir.join(CAM0_FRAMES), &frames)?;
-        if scenario.depth.enabled {
-            records::write_depth_frames_csv(&dir.join(DEPTH0_FRAMES), &depth_frames)?;
-        }
-        records::write_tum(&dir.join(GT_CAM0_TUM), &gt_poses)?;
-        summary.frames = n_frames;
-        summary.depth_frames = depth_frames.len();
-        summary.nuc_events = nuc.count;
-        calibration_camera = Some(cam_calibration);
-    }
-    flush_imu(&mut bag, i64::MAX)?;
-    if let Some(bag) = bag {
+        None => None,
+    };
+    out.flush_imu(i64::MAX)?;
+    if let Some(bag) = out.bag {
         bag.finish()?;
     }
-    write_metadata(&dir, &scenario, loaded, &summary, calibration_camera)?;
+    write_metadata(&dir, &scenario, loaded, &summary, calibration)?;
     staging.commit()?;
     Ok(summary)
+}
+
+/// Creates the folders the camera writes into.
+fn create_camera_dirs(scenario: &Scenario, dir: &Path) -> Result<()> {
+    let gt = scenario.output.ground_truth_images;
+    let wanted = [
+        (CAM0_RAW_DIR, true),
+        (GT_RADIANCE_DIR, gt),
+        (GT_SIGNAL_DIR, gt),
+        (GT_FPN_DIR, gt),
+        (GT_DEPTH_DIR, gt && scenario.depth.enabled),
+        (DEPTH0_DIR, scenario.depth.enabled),
+        (CAM0_AGC_DIR, scenario.camera.adc.agc != Agc::None),
+    ];
+    for (folder, _) in wanted.iter().filter(|(_, w)| *w) {
+        isotherm_sequence::atomic::create_dir(&dir.join(folder))?;
+    }
+    Ok(())
+}
+
+/// Simulates and writes every thermal and depth frame; returns the camera calibration.
+fn write_camera(
+    scenario: &Scenario,
+    camera: &mut ThermalCamera,
+    out: &mut Outputs,
+    n_frames: usize,
+    camera_from_imu: &Pose,
+    summary: &mut GenerateSummary,
+    progress: Progress,
+) -> Result<CameraCalibration> {
+    create_camera_dirs(scenario, &out.dir)?;
+    let timeshift_s = if scenario.imu.enabled { scenario.imu.timeshift_cam_imu_s } else { 0.0 };
+    let calibration = camera.calibration(camera_from_imu, timeshift_s);
+    let (w, h) = (camera.rig.camera.width, camera.rig.camera.height);
+    let (mut frames, mut depth_frames, mut gt_poses) = (Vec::with_capacity(n_frames), Vec::new(), Vec::with_capacity(n_frames));
+    for k in 0..n_frames {
+        let frame = camera.frame(k);
+        summary.nuc_frames += usize::from(frame.frozen);
+        let t_mid = frame.readout.mid_s(w, h);
+        let stamp_ns = to_ns(t_mid - timeshift_s);
+        let filename = frame_file_name(k, "png");
+        let raw = GrayImageU16 { width: w, height: h, data: frame.counts };
+        image_io::write_png16(&out.dir.join(CAM0_RAW_DIR).join(&filename), &raw)?;
+        if let Some(agc_image) = agc(scenario.camera.adc.agc, &raw.data, camera.adc.max_count as u16) {
+            image_io::write_png8(&out.dir.join(CAM0_AGC_DIR).join(&filename), w, h, &agc_image)?;
+        }
+        let line_time_ns = to_ns(scenario.camera.microbolometer.line_time_s);
+        let first_row_ns = to_ns(frame.readout.first_row_s - timeshift_s);
+        frames.push(FrameRecord {
+            index: k,
+            timestamp_ns: stamp_ns,
+            first_row_ns,
+            line_time_ns,
+            nuc: frame.frozen,
+            filename: filename.clone(),
+        });
+        let mid_pose = camera.rig.trajectory.pose(t_mid);
+        gt_poses.push(StampedPose { timestamp_ns: stamp_ns, pose: mid_pose });
+        let (exact_z, cos_incidence) = camera.depth(&mid_pose, t_mid);
+        if scenario.output.ground_truth_images {
+            let sharp = camera.sharp(&frame.readout);
+            let mut images = vec![(GT_RADIANCE_DIR, sharp), (GT_SIGNAL_DIR, to_f32(&frame.signal)), (GT_FPN_DIR, to_f32(&frame.offsets))];
+            if scenario.depth.enabled {
+                images.push((GT_DEPTH_DIR, exact_z.iter().map(|&z| if z.is_finite() { z } else { 0.0 }).collect()));
+            }
+            for (folder, data) in images {
+                image_io::write_exr(&out.dir.join(folder).join(frame_file_name(k, "exr")), &GrayImageF32 { width: w, height: h, data })?;
+            }
+        }
+        let depth = scenario
+            .depth
+            .enabled
+            .then(|| crate::depth::measure(&scenario.depth, &exact_z, &cos_incidence, w, scenario.seed, k as u64, DEPTH_UNITS_PER_M));
+        if let Some(depth) = &depth {
+            image_io::write_png16(&out.dir.join(DEPTH0_DIR).join(&filename), &GrayImageU16 { width: w, height: h, data: depth.clone() })?;
+            depth_frames.push(DepthFrameRecord { index: k, timestamp_ns: stamp_ns, filename });
+        }
+        out.flush_imu(stamp_ns)?;
+        if let Some(bag) = out.bag.as_mut() {
+            bag.write_mono16("/cam0/image_raw", "cam0", stamp_ns, &raw)?;
+            bag.write_camera_info("/cam0/camera_info", "cam0", stamp_ns, &calibration)?;
+            if let Some(depth) = &depth {
+                let metres: Vec<f32> =
+                    depth.iter().map(|&d| if d == 0 { f32::NAN } else { (f64::from(d) / DEPTH_UNITS_PER_M) as f32 }).collect();
+                bag.write_float_image("/depth0/image", "depth0", stamp_ns, w, h, &metres)?;
+            }
+            bag.write_pose("/groundtruth/pose", "world", stamp_ns, &mid_pose)?;
+        }
+        progress(k + 1, n_frames);
+    }
+    records::write_frames_csv(&out.dir.join(CAM0_FRAMES), &frames)?;
+    if scenario.depth.enabled {
+        records::write_depth_frames_csv(&out.dir.join(DEPTH0_FRAMES), &depth_frames)?;
+    }
+    records::write_tum(&out.dir.join(GT_CAM0_TUM), &gt_poses)?;
+    summary.frames = n_frames;
+    summary.depth_frames = depth_frames.len();
+    Ok(calibration)
+}
+
+fn to_f32(values: &[f64]) -> Vec<f32> {
+    values.iter().map(|&v| v as f32).collect()
 }
 
 fn write_metadata(

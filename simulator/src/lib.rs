@@ -27,6 +27,7 @@ pub mod rolling_shutter;
 pub mod scenario;
 pub mod scene;
 pub mod spline;
+pub mod thermal_camera;
 pub mod trajectory;
 
 pub use error::{Result, SimError};

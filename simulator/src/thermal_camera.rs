@@ -1,0 +1,319 @@
+//! The thermal camera chain, frame by frame: adaptive global-shutter renders feed the
+//! microbolometer filter (read at rolling-shutter times), then gain and FPN, temporal noise,
+//! defects and quantisation to counts; shutter corrections freeze the output. Writing the
+//! results is `generate`'s job.
+
+use crate::adc::Adc;
+use crate::camera::{PinholeRadtan, RayTable};
+use crate::error::Result;
+use crate::fpn::FixedPatternNoise;
+use crate::microbolometer::{samples_for_interval, FocalPlane, Incident, IncidentSource};
+use crate::noise::{PixelDefect, TemporalNoise};
+use crate::nuc::{NucController, SensorTemperature};
+use crate::radiometry::BandRadiance;
+use crate::render::Renderer;
+use crate::rolling_shutter::Readout;
+use crate::scenario::CameraConfig;
+use crate::scene::Scene;
+use crate::trajectory::Trajectory;
+use isotherm_sequence::calibration::pose_to_matrix;
+use isotherm_sequence::{CameraCalibration, Pose, ThermalCalibration};
+use rayon::prelude::*;
+
+/// The camera's geometry and renderer on its trajectory.
+pub struct CameraRig<'a> {
+    /// Intrinsics.
+    pub camera: PinholeRadtan,
+    /// Precomputed rays.
+    pub rays: RayTable,
+    /// Shading.
+    pub renderer: Renderer<'a>,
+    /// The trajectory.
+    pub trajectory: &'a Trajectory,
+}
+
+impl CameraRig<'_> {
+    /// Incident radiance of sub-pixel sample `sub` (pixel·spp + s).
+    fn incident(&self, sub: usize, pose: &Pose, t_s: f64, render_index: u64) -> Incident {
+        let subs = self.rays.samples.len() as u64;
+        let dir = pose.rotation * self.rays.samples[sub];
+        let hit = self.renderer.primary(&pose.translation.vector, &dir, t_s, render_index * subs + sub as u64);
+        Incident { radiance: hit.radiance, surface: hit.surface }
+    }
+
+    fn render_pixel(&self, i: usize, pose: &Pose, t_s: f64, render_index: u64) -> f64 {
+        let spp = self.rays.samples_per_pixel;
+        (0..spp).map(|s| self.incident(i * spp + s, pose, t_s, render_index).radiance).sum::<f64>() / spp as f64
+    }
+
+    fn render_row(&self, row: usize, pose: &Pose, t_s: f64, render_index: u64, out: &mut [f64]) {
+        let w = self.camera.width;
+        for (col, value) in out.iter_mut().enumerate() {
+            *value = self.render_pixel(row * w + col, pose, t_s, render_index);
+        }
+    }
+
+    /// Sharp radiance with every row (and pixel) at its own readout time.
+    pub fn render_rolling(&self, readout: &Readout, render_index: u64) -> Vec<f32> {
+        let w = self.camera.width;
+        let mut image = vec![0.0f32; w * self.camera.height];
+        image.par_chunks_mut(w).enumerate().for_each(|(row, out)| {
+            let mut values = vec![0.0; w];
+            if readout.pixel_time_s == 0.0 {
+                let t = readout.time_s(0, row);
+                self.render_row(row, &self.trajectory.pose(t), t, render_index, &mut values);
+            } else {
+                for (col, value) in values.iter_mut().enumerate() {
+                    let t = readout.time_s(col, row);
+                    *value = self.render_pixel(row * w + col, &self.trajectory.pose(t), t, render_index);
+                }
+            }
+            for (o, v) in out.iter_mut().zip(values) {
+                *o = v as f32;
+            }
+        });
+        image
+    }
+
+    /// Exact depth (z) and incidence cosine at the pixel centres, global shutter.
+    pub fn render_depth(&self, pose: &Pose, t_s: f64) -> (Vec<f32>, Vec<f32>) {
+        let n = self.camera.width * self.camera.height;
+        let results: Vec<(f32, f32)> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let ray = self.rays.centre[i];
+                let hit = self.renderer.primary(&pose.translation.vector, &(pose.rotation * ray), t_s, u64::MAX - i as u64);
+                ((hit.distance_m * ray.z) as f32, hit.cos_incidence as f32)
+            })
+            .collect();
+        results.into_iter().unzip()
+    }
+}
+
+/// Surface key of the closed shutter.
+const SHUTTER_SURFACE: u64 = u64::MAX;
+
+/// The scene as seen during one microbolometer step: poses between the step's end points are
+/// interpolated (lerp/slerp — the step is a few ms, far below the trajectory's bandwidth).
+struct StepSource<'a, F: Fn(f64) -> Option<f64> + Sync> {
+    rig: &'a CameraRig<'a>,
+    t0: f64,
+    t1: f64,
+    pose0: Pose,
+    pose1: Pose,
+    render_index: u64,
+    shutter: &'a F,
+}
+
+impl<F: Fn(f64) -> Option<f64> + Sync> IncidentSource for StepSource<'_, F> {
+    fn incident(&self, sub: usize, t_s: f64) -> Incident {
+        if let Some(radiance) = (self.shutter)(t_s) {
+            return Incident { radiance, surface: SHUTTER_SURFACE };
+        }
+        let pose = if t_s >= self.t1 { self.pose1 } else { self.pose0.lerp_slerp(&self.pose1, (t_s - self.t0) / (self.t1 - self.t0)) };
+        self.rig.incident(sub, &pose, t_s, self.render_index)
+    }
+}
+
+/// One simulated thermal frame.
+pub struct ThermalFrame {
+    /// Its readout schedule.
+    pub readout: Readout,
+    /// Frozen by a shutter correction (counts repeat the previous frame).
+    pub frozen: bool,
+    /// Microbolometer signal (radiance units) at each pixel's readout time.
+    pub signal: Vec<f64>,
+    /// FPN offsets applied, counts.
+    pub offsets: Vec<f64>,
+    /// The quantised counts.
+    pub counts: Vec<u16>,
+}
+
+/// The stateful camera: focal-plane filter, FPN, sensor temperature and NUC.
+pub struct ThermalCamera<'a> {
+    /// Geometry and renderer.
+    pub rig: CameraRig<'a>,
+    /// Radiance→counts.
+    pub adc: Adc,
+    config: &'a CameraConfig,
+    band: &'a BandRadiance,
+    fpn: FixedPatternNoise,
+    sensor: SensorTemperature,
+    nuc: NucController,
+    noise: TemporalNoise,
+    plane: FocalPlane,
+    render_index: u64,
+    min_depth_m: f64,
+    last_counts: Option<Vec<u16>>,
+    /// Global-shutter renders so far.
+    pub renders: usize,
+    /// Primary rays so far.
+    pub primary_rays: u64,
+}
+
+impl<'a> ThermalCamera<'a> {
+    /// Sets the camera up in steady state on the t = 0 view.
+    pub fn new(
+        config: &'a CameraConfig,
+        scene: &'a Scene,
+        band: &'a BandRadiance,
+        trajectory: &'a Trajectory,
+        seed: u64,
+        duration_s: f64,
+    ) -> Result<Self> {
+        let camera = PinholeRadtan::from_config(&config.geometry())?;
+        let rays = RayTable::new(&camera, config.render.subpixel_grid);
+        let renderer = Renderer::new(scene, band, config.render.clone(), seed);
+        let rig = CameraRig { camera, rays, renderer, trajectory };
+        let adc = Adc::new(&config.adc, band)?;
+        let n_pixels = camera.width * camera.height;
+        let sensor = SensorTemperature::new(&config.sensor_temperature, duration_s + 1.0, seed)?;
+        let nuc = NucController::new(&config.nuc, &sensor)?;
+        let noise = TemporalNoise::new(&config.noise, n_pixels, seed)?;
+        let initial_pose = trajectory.pose(0.0);
+        let initial: Vec<Incident> =
+            (0..rig.rays.samples.len()).into_par_iter().map(|sub| rig.incident(sub, &initial_pose, 0.0, 0)).collect();
+        let plane = FocalPlane::new(camera.width, rig.rays.samples_per_pixel, config.microbolometer.tau_s, 0.0, initial);
+        let fpn = FixedPatternNoise::new(&config.fpn, camera.width, camera.height, seed);
+        Ok(Self {
+            rig,
+            adc,
+            config,
+            band,
+            fpn,
+            sensor,
+            nuc,
+            noise,
+            plane,
+            render_index: 1,
+            min_depth_m: 0.3,
+            last_counts: None,
+            renders: 0,
+            primary_rays: 0,
+        })
+    }
+
+    /// Shutter corrections so far.
+    pub fn nuc_events(&self) -> usize {
+        self.nuc.count
+    }
+
+    /// The published calibration of this camera.
+    pub fn calibration(&self, camera_from_imu: &Pose, timeshift_s: f64) -> CameraCalibration {
+        let (c, m, camera) = (self.config, &self.config.microbolometer, &self.rig.camera);
+        CameraCalibration {
+            camera_model: "pinhole".into(),
+            intrinsics: camera.intrinsics,
+            distortion_model: "radtan".into(),
+            distortion_coeffs: camera.distortion,
+            resolution: [camera.width, camera.height],
+            t_cam_imu: pose_to_matrix(camera_from_imu),
+            timeshift_cam_imu: timeshift_s,
+            rostopic: "/cam0/image_raw".into(),
+            thermal: ThermalCalibration {
+                tau_s: m.tau_s,
+                line_time_s: m.line_time_s,
+                pixel_time_s: m.pixel_time_s,
+                frame_rate_hz: c.rate_hz,
+                adc_bits: c.adc.bits,
+                counts_per_radiance: self.adc.gain,
+                counts_offset: self.adc.offset,
+                radiometry: self.adc.radiometry,
+                netd_k: c.noise.netd_k,
+                band_um: c.band.response.first().zip(c.band.response.last()).map_or(c.band.band_um, |(a, b)| [a[0], b[0]]),
+            },
+        }
+    }
+
+    /// Simulates frame `k` (readout starting at k / rate).
+    pub fn frame(&mut self, k: usize) -> ThermalFrame {
+        let (c, m) = (self.config, &self.config.microbolometer);
+        let (w, h) = (self.rig.camera.width, self.rig.camera.height);
+        let t_k = k as f64 / c.rate_hz;
+        let t_next = (k + 1) as f64 / c.rate_hz;
+        let frozen = self.nuc.update(t_k, &self.sensor);
+        let readout = Readout { first_row_s: t_k, line_time_s: m.line_time_s, pixel_time_s: m.pixel_time_s };
+        let signal = self.integrate(&readout, t_next);
+        let t_mid = readout.mid_s(w, h);
+        let offsets = self.fpn.offsets(self.nuc.drift_k(t_mid, &self.sensor), self.nuc.current.index);
+        let counts = match (&self.last_counts, frozen) {
+            (Some(last), true) => last.clone(),
+            _ => self.quantise(k, &signal, &offsets),
+        };
+        self.last_counts = Some(counts.clone());
+        ThermalFrame { readout, frozen, signal, offsets, counts }
+    }
+
+    /// Runs the focal plane over [readout start, t_next) and returns each pixel's signal.
+    fn integrate(&mut self, readout: &Readout, t_next: f64) -> Vec<f64> {
+        let (m, camera) = (&self.config.microbolometer, &self.rig.camera);
+        let t_k = readout.first_row_s;
+        let focal_px = camera.intrinsics[0].max(camera.intrinsics[1]);
+        let half_diagonal_px = 0.5 * ((camera.width * camera.width + camera.height * camera.height) as f64).sqrt();
+        let n_samples = samples_for_interval(m, self.rig.trajectory, t_k, t_next, focal_px, half_diagonal_px, self.min_depth_m);
+        let mut signal = vec![f64::NAN; camera.width * camera.height];
+        let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
+        let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
+        let mut pose_start = self.rig.trajectory.pose(t_k);
+        for j in 1..=n_samples {
+            let t = t_k + (t_next - t_k) * j as f64 / n_samples as f64;
+            let pose_end = self.rig.trajectory.pose(t);
+            let source = StepSource {
+                rig: &self.rig,
+                t0: self.plane.time_s(),
+                t1: t,
+                pose0: pose_start,
+                pose1: pose_end,
+                render_index: self.render_index,
+                shutter: &shutter,
+            };
+            self.plane.step(t, readout, &source, &mut signal);
+            self.render_index += 1;
+            self.renders += 1;
+            if shutter(t).is_none() {
+                self.primary_rays += self.rig.rays.samples.len() as u64;
+            }
+            pose_start = pose_end;
+        }
+        signal
+    }
+
+    /// Gain, FPN, temporal noise, defects and quantisation.
+    fn quantise(&self, k: usize, signal: &[f64], offsets: &[f64]) -> Vec<u16> {
+        let n_pixels = signal.len();
+        let w = self.rig.camera.width;
+        let (adc, noise, fpn) = (&self.adc, &self.noise, &self.fpn);
+        let noise_counts_per_k = adc.gain * adc.radiance_per_k_300;
+        (0..n_pixels)
+            .into_par_iter()
+            .map(|i| match noise.defects[i] {
+                PixelDefect::Dead => 0,
+                defect => {
+                    let hot = if defect == PixelDefect::Hot { noise.hot_offset_counts() } else { 0.0 };
+                    let value = fpn.gain[i] * (adc.gain * signal[i] + adc.offset)
+                        + offsets[i]
+                        + noise_counts_per_k * noise.kelvin(k as u64, i, i / w, n_pixels)
+                        + hot;
+                    adc.quantise(value)
+                }
+            })
+            .collect()
+    }
+
+    /// Exact depth and incidence cosines at `t_s` (global shutter); also sets the depth bound
+    /// that the next frame's sampler uses.
+    pub fn depth(&mut self, pose: &Pose, t_s: f64) -> (Vec<f32>, Vec<f32>) {
+        let (z, cos) = self.rig.render_depth(pose, t_s);
+        self.primary_rays += z.len() as u64;
+        self.min_depth_m = f64::from(z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
+        (z, cos)
+    }
+
+    /// Sharp radiance at every pixel's readout time (ground truth).
+    pub fn sharp(&mut self, readout: &Readout) -> Vec<f32> {
+        let image = self.rig.render_rolling(readout, self.render_index);
+        self.render_index += 1;
+        self.primary_rays += self.rig.rays.samples.len() as u64;
+        image
+    }
+}
