@@ -103,7 +103,7 @@ fn run() -> Result<()> {
             bar.finish_and_clear();
             let elapsed = start.elapsed().as_secs_f64();
             println!(
-                "wrote {}: {} frames ({} frozen by {} NUC), {} depth frames, {} IMU samples in {:.1} s ({:.1} frames/s, {:.2} M primary rays/s)",
+                "wrote {}: {} frames ({} frozen by {} NUC), {} depth frames, {} IMU samples in {:.1} s ({:.1} frames/s, {:.2} M primary rays/s, {:.1} renders/frame, {:.1} % of rays on edge probes)",
                 summary.out.display(),
                 summary.frames,
                 summary.nuc_frames,
@@ -112,7 +112,9 @@ fn run() -> Result<()> {
                 summary.imu_samples,
                 elapsed,
                 summary.frames as f64 / elapsed,
-                summary.primary_rays as f64 / elapsed / 1e6
+                summary.primary_rays as f64 / elapsed / 1e6,
+                summary.renders as f64 / summary.frames.max(1) as f64,
+                100.0 * summary.edge_probes as f64 / summary.primary_rays.max(1) as f64
             );
         }
         Command::Radiance { temperatures_k, band_um } => {

@@ -57,8 +57,10 @@ pub struct GenerateSummary {
     pub imu_samples: usize,
     /// Global-shutter renders fed to the microbolometer.
     pub renders: usize,
-    /// Primary rays cast (renders, sharp ground truth and depth).
+    /// Primary rays cast (renders, edge probes, sharp ground truth and depth).
     pub primary_rays: u64,
+    /// Rays spent bisecting edge crossings.
+    pub edge_probes: u64,
 }
 
 /// Progress callback: (frames done, frames total).
@@ -168,6 +170,7 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
             let mut camera = ThermalCamera::new(c, scene, &band, &trajectory, scenario.seed, scenario.duration_s)?;
             let calibration = write_camera(&scenario, &mut camera, &mut out, n_frames, &camera_from_imu, &mut summary, progress)?;
             (summary.renders, summary.primary_rays, summary.nuc_events) = (camera.renders, camera.primary_rays, camera.nuc_events());
+            summary.edge_probes = camera.edge_probes();
             Some(calibration)
         }
         None => None,

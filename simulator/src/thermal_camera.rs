@@ -255,6 +255,7 @@ impl<'a> ThermalCamera<'a> {
         let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
         let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
         let mut pose_start = self.rig.trajectory.pose(t_k);
+        let probes_before = self.plane.edge_probes();
         for j in 1..=n_samples {
             let t = t_k + (t_next - t_k) * j as f64 / n_samples as f64;
             let pose_end = self.rig.trajectory.pose(t);
@@ -275,7 +276,13 @@ impl<'a> ThermalCamera<'a> {
             }
             pose_start = pose_end;
         }
+        self.primary_rays += self.plane.edge_probes() - probes_before;
         signal
+    }
+
+    /// Rays spent locating edge crossings so far (included in `primary_rays`).
+    pub fn edge_probes(&self) -> u64 {
+        self.plane.edge_probes()
     }
 
     /// Gain, FPN, temporal noise, defects and quantisation.
