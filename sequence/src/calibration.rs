@@ -180,7 +180,11 @@ pub fn pose_to_matrix(pose: &Pose) -> [[f64; 4]; 4] {
 /// Converts a row-major 4×4 matrix to an isometry (rotation re-orthonormalised).
 pub fn matrix_to_pose(m: &[[f64; 4]; 4]) -> Pose {
     let mat = Matrix4::from_fn(|r, c| m[r][c]);
-    let rotation = Rotation3::from_matrix(&mat.fixed_view::<3, 3>(0, 0).into_owned());
+    // Start the orthonormalisation from the trace-method quaternion: `from_matrix` alone starts
+    // from the identity and can converge to a wrong rotation for large angles.
+    let block = mat.fixed_view::<3, 3>(0, 0).into_owned();
+    let guess = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(block)).to_rotation_matrix();
+    let rotation = Rotation3::from_matrix_eps(&block, 1e-12, 100, guess);
     Pose::from_parts(Translation3::new(mat[(0, 3)], mat[(1, 3)], mat[(2, 3)]), UnitQuaternion::from_rotation_matrix(&rotation))
 }
 
@@ -191,6 +195,8 @@ mod tests {
     #[test]
     fn radiometry_inverts() {
         let r = Radiometry { r: 400_000.0, b: 1428.0, f: 1.0, o: -100.0 };
+        let pose = Pose::from_parts(Translation3::new(0.1, 0.2, 0.3), UnitQuaternion::from_euler_angles(3.0, -0.4, 2.9));
+        assert!(matrix_to_pose(&pose_to_matrix(&pose)).rotation.angle_to(&pose.rotation) < 1e-12);
         for t in [260.0, 300.0, 330.0] {
             assert!((r.temperature_k(r.counts(t)) - t).abs() < 1e-9);
         }

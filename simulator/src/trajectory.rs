@@ -394,7 +394,10 @@ impl Trajectory {
         let alpha_hat = (alpha_full - alpha_full.transpose()) * 0.5;
         let vee =
             |m: &Matrix3<f64>| Vector3::new(0.5 * (m[(2, 1)] - m[(1, 2)]), 0.5 * (m[(0, 2)] - m[(2, 0)]), 0.5 * (m[(1, 0)] - m[(0, 1)]));
-        let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&rot));
+        // `rot` is orthonormal to rounding by construction; `Rotation3::from_matrix` would run an
+        // iterative orthonormalisation from the identity that can land on the wrong rotation
+        // for orientations far from it, so convert directly (Shepperd's trace method).
+        let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rot));
         TrajectorySample {
             world_from_camera: Pose::from_parts(Translation3::new(pv[0], pv[1], pv[2]), rotation),
             velocity_in_world_m_s: Vector3::from(pd),
@@ -595,6 +598,33 @@ mod tests {
             let q = traj.pose(i as f64 * 0.2);
             assert!((q.translation.vector - p.pose.translation.vector).norm() < 1e-9);
             assert!(q.rotation.angle_to(&p.pose.rotation) < 1e-9);
+        }
+    }
+
+    #[test]
+    fn half_sphere_stays_on_the_sphere_looking_at_its_centre_within_the_elevation_band() {
+        let config = TrajectoryConfig {
+            half_sphere: Some(HalfSphereConfig {
+                center_m: [1.0, -1.0, 0.5],
+                radius_m: 2.0,
+                azimuth_period_s: 8.0,
+                elevation_min_deg: 10.0,
+                elevation_max_deg: 60.0,
+                elevation_period_s: 5.0,
+            }),
+            ..Default::default()
+        };
+        let traj = Trajectory::new(&config, 0, None).unwrap();
+        traj.validate(10.0).unwrap();
+        let center = nalgebra::Point3::new(1.0, -1.0, 0.5);
+        for i in 0..50 {
+            let pose = traj.pose(i as f64 * 0.2);
+            let offset = pose.translation.vector - center.coords;
+            assert!((offset.norm() - 2.0).abs() < 1e-9);
+            let elevation = (offset.z / 2.0).asin().to_degrees();
+            assert!((10.0 - 1e-9..=60.0 + 1e-9).contains(&elevation), "{elevation}");
+            let c = pose.inverse_transform_point(&center);
+            assert!(c.x.abs() < 1e-9 && c.y.abs() < 1e-9 && c.z > 0.0, "{c:?} at {i}");
         }
     }
 }

@@ -257,3 +257,58 @@ impl Material {
         lerp(lerp(x00, x10, smooth.y), lerp(x01, x11, smooth.y), smooth.z)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn material(temperature: TemperatureConfig, dir: &Path) -> Result<Material> {
+        let config = MaterialConfig { emissivity: 0.9, grazing_exponent: 0.0, reflection: Reflection::Diffuse, temperature, heating: None };
+        Material::new(&config, "object[0].material", dir, 1)
+    }
+
+    #[test]
+    fn texture_maps_counts_linearly_onto_the_local_plane() {
+        let dir = std::env::temp_dir().join(format!("isotherm-texture-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // 2×1 texture: left texel 0 (min_k), right texel 65535 (max_k).
+        let image = isotherm_sequence::GrayImageU16 { width: 2, height: 1, data: vec![0, 65535] };
+        isotherm_sequence::image_io::write_png16(&dir.join("t.png"), &image).unwrap();
+        let t = TemperatureConfig {
+            kind: TemperatureKind::Texture,
+            path: Some("t.png".into()),
+            min_k: 290.0,
+            max_k: 310.0,
+            size_m: [2.0, 1.0],
+            ..toml::from_str("").unwrap()
+        };
+        let m = material(t.clone(), &dir).unwrap();
+        // Texel centres sit at x = -0.5 and x = +0.5; halfway between is the mean.
+        assert!((m.temperature_k(&Vector3::new(-0.5, 0.0, 0.0), 0.0) - 290.0).abs() < 1e-4);
+        assert!((m.temperature_k(&Vector3::new(0.5, 0.0, 0.0), 0.0) - 310.0).abs() < 1e-4);
+        assert!((m.temperature_k(&Vector3::new(0.0, 0.0, 0.0), 0.0) - 300.0).abs() < 1e-4);
+        let missing = TemperatureConfig { path: Some("missing.png".into()), ..t };
+        assert!(material(missing, &dir).err().unwrap().to_string().contains("not found"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn heating_follows_a_first_order_rise_and_grazing_emissivity_falls_off() {
+        let mut config = MaterialConfig {
+            emissivity: 0.9,
+            grazing_exponent: 2.0,
+            reflection: Reflection::Diffuse,
+            temperature: TemperatureConfig { value_k: 300.0, ..toml::from_str("").unwrap() },
+            heating: Some(HeatingConfig { start_s: 1.0, delta_k: 10.0, time_constant_s: 2.0 }),
+        };
+        let m = Material::new(&config, "m", Path::new("."), 0).unwrap();
+        let p = Vector3::zeros();
+        assert_eq!(m.temperature_k(&p, 0.5), 300.0);
+        assert!((m.temperature_k(&p, 3.0) - (300.0 + 10.0 * (1.0 - (-1.0f64).exp()))).abs() < 1e-12);
+        assert!((m.emissivity(1.0) - 0.9).abs() < 1e-12);
+        assert!((m.emissivity(0.5) - 0.9 * 0.75).abs() < 1e-12);
+        assert_eq!(m.emissivity(0.0), 0.0);
+        config.emissivity = 1.2;
+        assert!(Material::new(&config, "m", Path::new("."), 0).err().unwrap().to_string().contains("m.emissivity"));
+    }
+}
