@@ -116,3 +116,17 @@ fn missing_scenario_file_is_reported() {
     assert!(!output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("/nonexistent/s.toml"));
 }
+
+#[test]
+fn non_finite_numbers_are_rejected_not_propagated() {
+    let dir = TempDir::new("nan");
+    dir.write("scene.toml", "[[object]]\nname = \"wall\"\nshape = \"box\"\nsize_m = [1.0, 1.0, 1.0]\nposition_m = [nan, 3.0, 1.0]\nmaterial = { temperature = { value_k = 300.0 } }\n");
+    let (ok, stderr) = generate(&dir, &small_scenario().replace("builtin:office", "scene.toml"), &[]);
+    assert!(!ok && stderr.contains("scene.toml:5") && stderr.contains("object[0].position_m"), "{stderr}");
+    assert_rejected(
+        "nan-imu",
+        &small_scenario().replace("[camera]", "[imu]\ngyroscope_bias_rad_s = [0.0, inf, 0.0]\n\n[camera]"),
+        &["imu", "finite"],
+    );
+    assert_rejected("nan-tau", &small_scenario().replace("tau_s = 0.008", "tau_s = nan"), &["camera.microbolometer.tau_s"]);
+}

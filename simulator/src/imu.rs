@@ -121,6 +121,18 @@ impl ImuConfig {
                 return Err(SimError::config(format!("imu.{k}"), format!("must be >= 0, found {v}")));
             }
         }
+        let vectors = [
+            self.gyroscope_bias_rad_s,
+            self.accelerometer_bias_m_s2,
+            self.gyroscope_scale,
+            self.gyroscope_misalignment,
+            self.accelerometer_scale,
+            self.accelerometer_misalignment,
+            self.imu_in_camera_m,
+        ];
+        if vectors.iter().flatten().chain([&self.timeshift_cam_imu_s]).any(|v| !v.is_finite()) {
+            return Err(SimError::config("imu", "biases, scale, misalignment, lever arm and time shift must be finite"));
+        }
         let r = Matrix3::from_fn(|i, j| self.camera_from_imu_rotation[i][j]);
         if ((r * r.transpose()) - Matrix3::identity()).norm() > 1e-6 || (r.determinant() - 1.0).abs() > 1e-6 {
             return Err(SimError::config("imu.camera_from_imu_rotation", "must be a rotation matrix (orthonormal, det +1)"));

@@ -247,7 +247,15 @@ impl Scenario {
                     "need subpixel_grid in 1..=8, hemisphere_samples >= 1, max_bounces <= 8",
                 ));
             }
-            if c.fpn.gain_sigma < 0.0 || c.fpn.residual_counts < 0.0 {
+            let f = &c.fpn;
+            if [f.column_counts_per_k, f.shading_counts_per_k, f.pixel_counts_per_k, f.global_counts_per_k].iter().any(|v| !v.is_finite()) {
+                return Err(SimError::config("camera.fpn", "FPN amplitudes must be finite"));
+            }
+            let s = &c.sensor_temperature;
+            if !(s.warmup_k.is_finite() && s.random_walk_k_per_sqrt_s.is_finite()) {
+                return Err(SimError::config("camera.sensor_temperature.warmup_k", "must be finite"));
+            }
+            if !(c.fpn.gain_sigma >= 0.0 && c.fpn.residual_counts >= 0.0) {
                 return Err(SimError::config("camera.fpn.gain_sigma", "must be >= 0"));
             }
         }

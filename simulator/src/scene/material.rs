@@ -146,6 +146,9 @@ impl Material {
         }
         let t = &config.temperature;
         let tkey = format!("{key}.temperature");
+        if t.gradient_k_per_m.iter().chain([&t.amplitude_k]).any(|v| !v.is_finite()) {
+            return Err(SimError::config(format!("{tkey}.gradient_k_per_m"), "gradient and noise amplitude must be finite"));
+        }
         let mut texture = None;
         match t.kind {
             TemperatureKind::Constant | TemperatureKind::Gradient | TemperatureKind::Noise => {

@@ -22,6 +22,9 @@ pub fn load(path: &Path, key: &str) -> Result<Triangles> {
         "ply" => load_ply(path)?,
         other => return Err(SimError::config(key, format!("unsupported mesh format {other:?} (use .obj or .ply)"))),
     };
+    if triangles.iter().flatten().any(|v| !v.iter().all(|c| c.is_finite())) {
+        return Err(SimError::config(key, format!("{}: mesh has non-finite vertex coordinates", path.display())));
+    }
     if triangles.is_empty() {
         return Err(SimError::config(key, format!("{}: mesh has no triangles", path.display())));
     }

@@ -235,6 +235,15 @@ impl Scene {
         let mut objects = Vec::new();
         for (i, o) in file.object.iter().enumerate() {
             let key = format!("object[{i}]");
+            if o.position_m
+                .iter()
+                .chain(&o.rotation_deg)
+                .chain(&o.size_m)
+                .chain([&o.radius_m, &o.height_m, &o.scale])
+                .any(|v| !v.is_finite())
+            {
+                return Err(SimError::config(format!("{key}.position_m"), "position, rotation and sizes must be finite numbers"));
+            }
             let rotation = UnitQuaternion::from_euler_angles(
                 o.rotation_deg[0].to_radians(),
                 o.rotation_deg[1].to_radians(),
