@@ -45,8 +45,11 @@ impl Default for CameraGeometryConfig {
 impl PinholeRadtan {
     /// Builds the camera from its configuration.
     pub fn from_config(c: &CameraGeometryConfig) -> Result<Self> {
-        if c.width == 0 || c.height == 0 {
-            return Err(SimError::config("camera.width", format!("resolution must be non-zero, found {}x{}", c.width, c.height)));
+        if c.width == 0 || c.height == 0 || c.width > 8192 || c.height > 8192 {
+            return Err(SimError::config(
+                "camera.width",
+                format!("resolution must be in 1..=8192 per side, found {}x{}", c.width, c.height),
+            ));
         }
         let intrinsics = match c.intrinsics {
             Some(k) => {
