@@ -78,6 +78,13 @@ impl RandomStream {
         mix(self.key ^ mix(index))
     }
 
+    /// Uniform in [0, 1) from a single mixing round: for keys that are already well spread
+    /// (lattice hashes of procedural noise, where this sits on the hot path).
+    #[inline]
+    pub fn uniform_fast(self, key: u64) -> f64 {
+        (mix(self.key ^ key) >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
     /// Uniform in [0, 1).
     #[inline]
     pub fn uniform(self, index: u64) -> f64 {

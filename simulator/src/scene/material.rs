@@ -131,7 +131,8 @@ struct Texture {
 /// A material ready to evaluate.
 pub struct Material {
     config: MaterialConfig,
-    noise: RandomStream,
+    /// One noise stream per fBm octave (precomputed: this is on the shading hot path).
+    octave_streams: Vec<RandomStream>,
     texture: Option<Texture>,
 }
 
@@ -181,7 +182,8 @@ impl Material {
             }
         }
         let noise = RandomStream::new(seed, Stream::SurfaceNoise).substream(t.seed);
-        Ok(Self { config: config.clone(), noise, texture })
+        let octave_streams = (0..t.octaves.max(1)).map(|o| noise.substream(u64::from(o))).collect();
+        Ok(Self { config: config.clone(), octave_streams, texture })
     }
 
     /// Reflection kind.
@@ -206,7 +208,7 @@ impl Material {
         let base = match c.kind {
             TemperatureKind::Constant => c.value_k,
             TemperatureKind::Gradient => c.value_k + Vector3::from(c.gradient_k_per_m).dot(point_in_object),
-            TemperatureKind::Noise => c.value_k + c.amplitude_k * self.fbm(&(point_in_object / c.scale_m), c.octaves),
+            TemperatureKind::Noise => c.value_k + c.amplitude_k * self.fbm(&(point_in_object / c.scale_m)),
             TemperatureKind::Texture => self.texture_k(point_in_object),
         };
         let heating = match &self.config.heating {
@@ -229,10 +231,10 @@ impl Material {
     }
 
     /// Fractal value noise in about [-1, 1].
-    fn fbm(&self, p: &Vector3<f64>, octaves: u32) -> f64 {
+    fn fbm(&self, p: &Vector3<f64>) -> f64 {
         let (mut sum, mut amp, mut freq, mut norm) = (0.0, 1.0, 1.0, 0.0);
-        for o in 0..octaves.max(1) {
-            sum += amp * self.value_noise(&(p * freq), o);
+        for &stream in &self.octave_streams {
+            sum += amp * value_noise(&(p * freq), stream);
             norm += amp;
             amp *= 0.5;
             freq *= 2.0;
@@ -240,25 +242,24 @@ impl Material {
         sum / norm
     }
 
-    fn value_noise(&self, p: &Vector3<f64>, octave: u32) -> f64 {
-        let cell = p.map(f64::floor);
-        let f = p - cell;
-        let smooth = f.map(|x| x * x * (3.0 - 2.0 * x));
-        let stream = self.noise.substream(u64::from(octave));
-        let lattice = |dx: i64, dy: i64, dz: i64| {
-            let (x, y, z) = (cell.x as i64 + dx, cell.y as i64 + dy, cell.z as i64 + dz);
-            let key = (x as u64).wrapping_mul(0x9E37_79B1)
-                ^ (y as u64).wrapping_mul(0x85EB_CA77_C2B2_AE63)
-                ^ (z as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-            2.0 * stream.uniform(key) - 1.0
-        };
-        let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
-        let x00 = lerp(lattice(0, 0, 0), lattice(1, 0, 0), smooth.x);
-        let x10 = lerp(lattice(0, 1, 0), lattice(1, 1, 0), smooth.x);
-        let x01 = lerp(lattice(0, 0, 1), lattice(1, 0, 1), smooth.x);
-        let x11 = lerp(lattice(0, 1, 1), lattice(1, 1, 1), smooth.x);
-        lerp(lerp(x00, x10, smooth.y), lerp(x01, x11, smooth.y), smooth.z)
-    }
+}
+
+/// Trilinearly interpolated lattice noise in [-1, 1] with smoothstep weights.
+fn value_noise(p: &Vector3<f64>, stream: RandomStream) -> f64 {
+    let cell = p.map(f64::floor);
+    let f = p - cell;
+    let smooth = f.map(|x| x * x * (3.0 - 2.0 * x));
+    let lattice = |dx: i64, dy: i64, dz: i64| {
+        let (x, y, z) = (cell.x as i64 + dx, cell.y as i64 + dy, cell.z as i64 + dz);
+        let key = (x as u64).wrapping_mul(0x9E37_79B1) ^ (y as u64).wrapping_mul(0x85EB_CA77_C2B2_AE63) ^ (z as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        2.0 * stream.uniform_fast(key) - 1.0
+    };
+    let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+    let x00 = lerp(lattice(0, 0, 0), lattice(1, 0, 0), smooth.x);
+    let x10 = lerp(lattice(0, 1, 0), lattice(1, 1, 0), smooth.x);
+    let x01 = lerp(lattice(0, 0, 1), lattice(1, 0, 1), smooth.x);
+    let x11 = lerp(lattice(0, 1, 1), lattice(1, 1, 1), smooth.x);
+    lerp(lerp(x00, x10, smooth.y), lerp(x01, x11, smooth.y), smooth.z)
 }
 
 #[cfg(test)]
