@@ -241,7 +241,6 @@ impl Material {
         }
         sum / norm
     }
-
 }
 
 /// Trilinearly interpolated lattice noise in [-1, 1] with smoothstep weights.
@@ -251,7 +250,9 @@ fn value_noise(p: &Vector3<f64>, stream: RandomStream) -> f64 {
     let smooth = f.map(|x| x * x * (3.0 - 2.0 * x));
     let lattice = |dx: i64, dy: i64, dz: i64| {
         let (x, y, z) = (cell.x as i64 + dx, cell.y as i64 + dy, cell.z as i64 + dz);
-        let key = (x as u64).wrapping_mul(0x9E37_79B1) ^ (y as u64).wrapping_mul(0x85EB_CA77_C2B2_AE63) ^ (z as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        let key = (x as u64).wrapping_mul(0x9E37_79B1)
+            ^ (y as u64).wrapping_mul(0x85EB_CA77_C2B2_AE63)
+            ^ (z as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
         2.0 * stream.uniform_fast(key) - 1.0
     };
     let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
