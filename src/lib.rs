@@ -1,6 +1,10 @@
 //! # isotherm
 //!
-//! The command-line front end of the isotherm toolkit: `generate` runs the simulator on a
-//! scenario and writes a sequence; `bench` measures the simulator's throughput.
+//! The front end of the isotherm toolkit: the evaluation harness ([`evaluation`]: scoring
+//! against exact ground truth) and the simulator benchmark ([`bench`]). The CLI in
+//! `main.rs` wraps them.
 
 pub mod bench;
+pub mod error;
+pub mod evaluation;
+pub mod scoring;

@@ -3,6 +3,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use isotherm::evaluation::metrics::{PairMode, PairsFrom};
 use isotherm_sim::generate::{generate, GenerateOptions};
 use isotherm_sim::scenario::LoadedScenario;
 use std::path::PathBuf;
@@ -43,6 +44,39 @@ enum Command {
         /// Skip the ROS 2 bag.
         #[arg(long)]
         no_rosbag: bool,
+    },
+    /// Score a trajectory estimate against a sequence's exact ground truth (or a reference TUM file).
+    Score {
+        /// Sequence directory (ground truth re-created from its manifest).
+        #[arg(long, required_unless_present = "reference", conflicts_with = "reference")]
+        sequence: Option<PathBuf>,
+        /// Reference TUM file instead of a sequence (interpolated on SE(3)).
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// Estimated world_from_camera, TUM format.
+        #[arg(long)]
+        estimate: PathBuf,
+        /// Alignment before the ATE: se3, sim3, posyaw or none.
+        #[arg(long, default_value = "se3")]
+        align: isotherm::evaluation::alignment::Alignment,
+        /// Align on the first N poses only (0: all).
+        #[arg(long, default_value_t = 0)]
+        align_first_n: usize,
+        /// RPE delta (repeatable), e.g. `1f` (frames), `0.5m` (metres), `1s` (seconds).
+        #[arg(long = "rpe-delta", default_values_t = ["1f".to_string()])]
+        rpe_deltas: Vec<String>,
+        /// RPE over all pairs instead of consecutive non-overlapping pairs.
+        #[arg(long)]
+        all_pairs: bool,
+        /// Choose metre-delta pairs on the aligned estimate's path instead of the ground truth's.
+        #[arg(long)]
+        pairs_from_estimate: bool,
+        /// Folder of renders (`NNNNNN.png|exr`, frame index) to score with PSNR/SSIM.
+        #[arg(long)]
+        renders: Option<PathBuf>,
+        /// Write the full score as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
     /// Print the band radiance L(T) (W·m⁻²·sr⁻¹) and dL/dT of blackbody temperatures (K).
     Radiance {
@@ -116,6 +150,41 @@ fn run() -> Result<()> {
                 summary.renders as f64 / summary.frames.max(1) as f64,
                 100.0 * summary.edge_probes as f64 / summary.primary_rays.max(1) as f64
             );
+        }
+        Command::Score {
+            sequence,
+            reference,
+            estimate,
+            align,
+            align_first_n,
+            rpe_deltas,
+            all_pairs,
+            pairs_from_estimate,
+            renders,
+            json,
+        } => {
+            let protocol = isotherm::evaluation::Protocol {
+                alignment: align,
+                align_first_n,
+                rpe: rpe_deltas
+                    .iter()
+                    .map(|d| isotherm::evaluation::metrics::parse_delta(d))
+                    .collect::<Result<_, _>>()
+                    .map_err(anyhow::Error::msg)?,
+                rpe_pairs: if all_pairs { PairMode::All } else { PairMode::Consecutive },
+                rpe_pairs_from: if pairs_from_estimate { PairsFrom::Estimate } else { PairsFrom::Reference },
+                ..Default::default()
+            };
+            protocol.validate().map_err(|(key, message)| anyhow::anyhow!("--{key}: {message}"))?;
+            let score =
+                isotherm::scoring::score_files(sequence.as_deref(), reference.as_deref(), &estimate, renders.as_deref(), &protocol)?;
+            print!("{}", isotherm::scoring::summary_text(&score));
+            if let Some(path) = json {
+                isotherm::scoring::write_json(&path, &score)?;
+            }
+            if let Some(why) = &score.failed {
+                anyhow::bail!("the run failed: {why}");
+            }
         }
         Command::Radiance { temperatures_k, band_um } => {
             let band = isotherm_sim::radiometry::BandRadiance::new(&isotherm_sim::radiometry::BandConfig {
