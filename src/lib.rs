@@ -7,4 +7,5 @@
 pub mod bench;
 pub mod error;
 pub mod evaluation;
+pub mod harness;
 pub mod scoring;

@@ -44,6 +44,36 @@ enum Command {
         /// Skip the ROS 2 bag.
         #[arg(long)]
         no_rosbag: bool,
+        /// Generate N sequences `OUT/<name>-<seed>/` (seeds from --seed-start); resumable.
+        #[arg(long, conflicts_with_all = ["seed", "frames", "force"])]
+        count: Option<u64>,
+        /// First seed of --count (default: the scenario's seed).
+        #[arg(long, requires = "count")]
+        seed_start: Option<u64>,
+        /// Only the seeds of shard I of N (0-based): (seed − seed_start) mod N = I.
+        #[arg(long, requires = "count")]
+        shard: Option<isotherm::harness::batch::Shard>,
+    },
+    /// Run scenarios (files or folders): generate, run the system under test, score, judge.
+    Run {
+        /// Scenario files or folders of them.
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        #[command(flatten)]
+        common: RunArgs,
+        /// JUnit XML file (default: OUT/junit.xml).
+        #[arg(long)]
+        junit: Option<PathBuf>,
+    },
+    /// Sweep scenario keys over a grid with K seeds per point (`--set key=v1,v2` or `[sweep]`).
+    Sweep {
+        /// Scenario file.
+        scenario: PathBuf,
+        /// An axis: dotted scenario key and its values (repeatable; the grid is their product).
+        #[arg(long = "set")]
+        sets: Vec<String>,
+        #[command(flatten)]
+        common: RunArgs,
     },
     /// Score a trajectory estimate against a sequence's exact ground truth (or a reference TUM file).
     Score {
@@ -101,6 +131,51 @@ enum Command {
     },
 }
 
+/// Options shared by `run` and `sweep`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Output folder (summary.json, junit.xml, report.html, trials/).
+    #[arg(long, default_value = "out/run")]
+    out: PathBuf,
+    /// Trials at a time.
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// Seeds per scenario (scenario seed, +1, ...).
+    #[arg(long, default_value_t = 1)]
+    seeds: usize,
+    /// Sequence cache (default: $ISOTHERM_CACHE or ~/.cache/isotherm/sequences).
+    #[arg(long)]
+    cache: Option<PathBuf>,
+    /// System under test for every scenario, as a command template (overrides [slam]).
+    #[arg(long)]
+    system: Option<String>,
+}
+
+impl RunArgs {
+    fn options(&self) -> Result<isotherm::harness::run::RunOptions> {
+        anyhow::ensure!(self.jobs >= 1, "--jobs must be at least 1");
+        anyhow::ensure!(self.seeds >= 1, "--seeds must be at least 1");
+        if let Some(system) = &self.system {
+            isotherm::harness::scenario::check_template(system).map_err(|m| anyhow::anyhow!("--system: {m}"))?;
+        }
+        Ok(isotherm::harness::run::RunOptions {
+            out: self.out.clone(),
+            cache: self.cache.clone().unwrap_or_else(isotherm::harness::cache::default_dir),
+            jobs: self.jobs,
+            seeds: self.seeds,
+            system: self.system.clone(),
+            progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        })
+    }
+}
+
+fn print_results(results: &[isotherm::harness::run::ScenarioResult]) {
+    for r in results {
+        let ate = r.metrics.get("ate_rmse_m").map(|s| format!("  ATE {:.4} m", s.mean)).unwrap_or_default();
+        println!("{:<10} {}{}{}", r.verdict.as_str(), r.name, ate, r.reason.as_ref().map(|w| format!("  — {w}")).unwrap_or_default());
+    }
+}
+
 fn main() {
     if let Err(error) = run() {
         eprintln!("error: {error:#}");
@@ -114,13 +189,37 @@ fn run() -> Result<()> {
         rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().context("configuring the thread pool")?;
     }
     match cli.command {
-        Command::Generate { scenario, out, seed, frames, force, no_ground_truth_images, no_rosbag } => {
+        Command::Generate { scenario, out, seed, frames, force, no_ground_truth_images, no_rosbag, count, seed_start, shard } => {
             let mut loaded = LoadedScenario::load(&scenario)?;
             if no_ground_truth_images {
                 loaded.scenario.output.ground_truth_images = false;
             }
             if no_rosbag {
                 loaded.scenario.output.rosbag = false;
+            }
+            if let Some(count) = count {
+                let shard = shard.unwrap_or(isotherm::harness::batch::Shard { index: 0, count: 1 });
+                let start = seed_start.unwrap_or(loaded.scenario.seed);
+                let bar = ProgressBar::new(0);
+                bar.set_style(
+                    ProgressStyle::with_template("{spinner} sequences [{bar:40}] {pos}/{len}  ETA {eta}")
+                        .unwrap_or_else(|_| ProgressStyle::default_bar())
+                        .progress_chars("=> "),
+                );
+                let summary = isotherm::harness::batch::generate_batch(&loaded, count, start, shard, &out, &|done, total| {
+                    bar.set_length(total as u64);
+                    bar.set_position(done as u64);
+                })?;
+                bar.finish_and_clear();
+                println!(
+                    "{}: {} generated, {} already complete (shard {}/{})",
+                    out.display(),
+                    summary.generated.len(),
+                    summary.skipped.len(),
+                    shard.index,
+                    shard.count
+                );
+                return Ok(());
             }
             let bar = ProgressBar::new(0);
             bar.set_style(
@@ -150,6 +249,34 @@ fn run() -> Result<()> {
                 summary.renders as f64 / summary.frames.max(1) as f64,
                 100.0 * summary.edge_probes as f64 / summary.primary_rays.max(1) as f64
             );
+        }
+        Command::Run { paths, common, junit } => {
+            let options = common.options()?;
+            let files = isotherm::harness::run::collect(&paths)?;
+            anyhow::ensure!(!files.is_empty(), "no scenario files (*.toml) found in {paths:?}");
+            let mut jobs = Vec::new();
+            for file in &files {
+                let scenario = isotherm::harness::scenario::HarnessScenario::load(file)?;
+                jobs.push(isotherm::harness::run::Job { name: scenario.name().to_owned(), scenario, parameters: Vec::new() });
+            }
+            let results = isotherm::harness::run::execute(&jobs, &options)?;
+            let out = &options.out;
+            isotherm::harness::run::write_json(&out.join("summary.json"), &isotherm::harness::run::summary_json(&results, options.seeds))?;
+            isotherm::harness::junit::write(&junit.unwrap_or_else(|| out.join("junit.xml")), &results)?;
+            isotherm::harness::report::write(out, "isotherm run", &results)?;
+            print_results(&results);
+            println!("report: {}", out.join("report.html").display());
+            if !isotherm::harness::run::all_passed(&results) {
+                std::process::exit(2);
+            }
+        }
+        Command::Sweep { scenario, sets, common } => {
+            let options = common.options()?;
+            let base = isotherm::harness::scenario::HarnessScenario::load(&scenario)?;
+            let axes = isotherm::harness::sweep::axes(&base, &sets)?;
+            let results = isotherm::harness::sweep::sweep(&base, &axes, &options)?;
+            print_results(&results);
+            println!("sweep: {} and {}", options.out.join("sweep.csv").display(), options.out.join("sweep.html").display());
         }
         Command::Score {
             sequence,

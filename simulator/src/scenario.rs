@@ -162,6 +162,20 @@ pub struct Scenario {
     /// What to write.
     #[serde(default)]
     pub output: OutputConfig,
+    /// Harness tables (`[slam]`, `[evaluation]`, `[criteria]`, `[sweep]`): carried through
+    /// unread by the simulator, interpreted by the `isotherm` harness, and never part of the
+    /// resolved scenario stored in a manifest.
+    #[serde(default, skip_serializing)]
+    pub slam: Option<toml::Table>,
+    /// See [`Scenario::slam`].
+    #[serde(default, skip_serializing)]
+    pub evaluation: Option<toml::Table>,
+    /// See [`Scenario::slam`].
+    #[serde(default, skip_serializing)]
+    pub criteria: Option<toml::Table>,
+    /// See [`Scenario::slam`].
+    #[serde(default, skip_serializing)]
+    pub sweep: Option<toml::Table>,
 }
 
 /// A scenario with where it came from.
@@ -180,7 +194,13 @@ pub struct LoadedScenario {
 impl LoadedScenario {
     /// Reads, parses and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self> {
-        let (scenario, text): (Scenario, String) = crate::config::load_toml(path)?;
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::io(path, e))?;
+        Self::from_text(path, text)
+    }
+
+    /// Parses and validates scenario text that belongs to `path` (for relative paths and errors).
+    pub fn from_text(path: &Path, text: String) -> Result<Self> {
+        let scenario: Scenario = crate::config::parse_toml(path, &text)?;
         let base_dir = path.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
         let loaded = Self { scenario, path: path.to_path_buf(), base_dir, text };
         loaded.scenario.validate().map_err(|e| loaded.locate(e))?;

@@ -1,0 +1,16 @@
+//! The harness: scenarios with a system under test and pass criteria ([`scenario`]), the
+//! sequence cache ([`cache`]), trials ([`trial`]) run by [`run`], judged by [`judge`], and
+//! reported as JUnit ([`junit`]) and HTML ([`report`], [`plots`]); degradation sweeps
+//! ([`sweep`]) and sharded bulk generation ([`batch`]).
+
+pub mod batch;
+pub mod cache;
+pub mod judge;
+pub mod junit;
+pub mod plots;
+pub mod report;
+pub mod run;
+pub mod scenario;
+pub mod sweep;
+pub mod system;
+pub mod trial;

@@ -1,0 +1,102 @@
+//! SVG plots for reports (plotters' SVG backend): the top view of a trajectory, error series
+//! over time, and metric-against-parameter curves of sweeps.
+
+use plotters::prelude::*;
+
+/// One line of a plot.
+pub struct Series<'a> {
+    /// Legend label.
+    pub label: &'a str,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+    /// Line colour.
+    pub color: RGBColor,
+}
+
+/// Ground truth colour.
+pub const TRUTH: RGBColor = RGBColor(40, 40, 40);
+/// Estimate colour.
+pub const ESTIMATE: RGBColor = RGBColor(214, 39, 40);
+/// Second series colour.
+pub const ACCENT: RGBColor = RGBColor(31, 119, 180);
+
+fn range(points: impl Iterator<Item = f64>, pad_fraction: f64) -> (f64, f64) {
+    let (lo, hi) = points.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * pad_fraction).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// Line plot of several series; `equal_axes` keeps metres square (top views).
+pub fn lines(title: &str, x_label: &str, y_label: &str, series: &[Series], equal_axes: bool) -> String {
+    let mut svg = String::new();
+    let (w, h) = (460u32, 340u32);
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let (mut x0, mut x1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)), 0.05);
+        let (mut y0, mut y1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)), 0.08);
+        if !equal_axes {
+            y0 = y0.min(0.0).max(if y0 < 0.0 { y0 } else { 0.0 });
+        } else {
+            let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+            let half = ((x1 - x0) / 2.0).max((y1 - y0) / 2.0 * (w as f64 - 60.0) / (h as f64 - 60.0));
+            (x0, x1) = (cx - half, cx + half);
+            let half_y = half * (h as f64 - 60.0) / (w as f64 - 60.0);
+            (y0, y1) = (cy - half_y, cy + half_y);
+        }
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(32)
+            .y_label_area_size(52)
+            .build_cartesian_2d(x0..x1, y0..y1)
+        else {
+            return svg_fallback(title);
+        };
+        let _ = chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(RGBColor(235, 235, 235)).draw();
+        for s in series {
+            let color = s.color;
+            if let Ok(drawn) = chart.draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2))) {
+                drawn.label(s.label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+            }
+        }
+        let _ = chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw();
+        let _ = root.present();
+    }
+    svg
+}
+
+/// A sweep curve: mean ± std per grid value, failed trials marked with crosses.
+pub fn sweep(title: &str, x_label: &str, y_label: &str, points: &[(f64, f64, f64)], failures: &[f64]) -> String {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (460, 340)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let (x0, x1) = range(points.iter().map(|p| p.0).chain(failures.iter().copied()), 0.08);
+        let (y0, y1) = range(points.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]).chain([0.0]), 0.1);
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(32)
+            .y_label_area_size(56)
+            .build_cartesian_2d(x0..x1, y0..y1)
+        else {
+            return svg_fallback(title);
+        };
+        let _ = chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(RGBColor(235, 235, 235)).draw();
+        let _ = chart.draw_series(LineSeries::new(points.iter().map(|p| (p.0, p.1)), ACCENT.stroke_width(2)));
+        let _ = chart.draw_series(points.iter().map(|&(x, m, s)| ErrorBar::new_vertical(x, m - s, m, m + s, ACCENT.stroke_width(2), 8)));
+        let _ = chart.draw_series(points.iter().map(|&(x, m, _)| Circle::new((x, m), 4, ACCENT.filled())));
+        let y_fail = y0 + 0.05 * (y1 - y0);
+        let _ = chart.draw_series(failures.iter().map(|&x| Cross::new((x, y_fail), 6, ESTIMATE.stroke_width(3))));
+        let _ = root.present();
+    }
+    svg
+}
+
+fn svg_fallback(title: &str) -> String {
+    format!("<svg xmlns='http://www.w3.org/2000/svg' width='460' height='60'><text x='10' y='30'>{title}: no data</text></svg>")
+}

@@ -1,0 +1,241 @@
+//! Harness scenarios: a simulator scenario plus the tables that say what to run and how to
+//! judge it.
+//!
+//! - `[slam]`: the system under test — `command` (a template with `{sequence}`,
+//!   `{calibration}`, `{trajectory}`, `{output_dir}`, `{seed}`, `{scenario_dir}`) and
+//!   `time_limit_s`.
+//! - `[evaluation]`: the scoring [`Protocol`] (alignment, RPE deltas, …) and `aggregate`, how
+//!   trials of several seeds are combined before judging.
+//! - `[criteria]`: `metric = value` (upper bound) or `metric = { success, acceptable,
+//!   optional }`; quality metrics take a lower bound and are named `coverage_min`,
+//!   `psnr_db_min`, `ssim_min`. As in CARLA ScenarioRunner, meeting `success` passes, meeting
+//!   only `acceptable` is ACCEPTABLE, and an `optional` criterion never fails the scenario.
+//! - `[sweep]`: dotted scenario keys with lists of values (see [`crate::harness::sweep`]).
+//!
+//! Unknown keys are errors that name the file, key and line.
+
+use crate::error::{HarnessError, Result};
+use crate::evaluation::{Protocol, METRICS};
+use isotherm_sim::scenario::LoadedScenario;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Placeholders a command template may use.
+pub const PLACEHOLDERS: &[&str] = &["sequence", "calibration", "trajectory", "output_dir", "seed", "scenario_dir"];
+
+/// `[slam]`: the system under test.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlamConfig {
+    /// Shell command template.
+    pub command: String,
+    /// Wall-clock limit, s.
+    #[serde(default = "default_time_limit")]
+    pub time_limit_s: f64,
+}
+
+fn default_time_limit() -> f64 {
+    3600.0
+}
+
+/// How several trials (seeds) are combined before a criterion is judged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Aggregate {
+    /// Mean over trials.
+    #[default]
+    Mean,
+    /// Median over trials.
+    Median,
+    /// The worst trial.
+    Worst,
+}
+
+/// `[evaluation]`: the protocol plus the trial aggregate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Evaluation {
+    /// Scoring protocol.
+    pub protocol: Protocol,
+    /// Trial aggregate (`aggregate = "mean" | "median" | "worst"`).
+    pub aggregate: Aggregate,
+}
+
+/// One pass criterion.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Criterion {
+    /// Key as written (`ate_rmse_m`, `coverage_min`).
+    pub key: String,
+    /// The metric it reads.
+    pub metric: String,
+    /// True for a lower bound (`*_min`).
+    pub lower_bound: bool,
+    /// Value to pass.
+    pub success: f64,
+    /// Looser value that is still acceptable.
+    pub acceptable: Option<f64>,
+    /// Never fails the scenario.
+    pub optional: bool,
+}
+
+/// Metrics where higher is better (criteria on them are `<name>_min`).
+pub const QUALITY_METRICS: &[&str] = &["coverage", "psnr_db", "ssim"];
+
+/// A loaded harness scenario.
+#[derive(Debug, Clone)]
+pub struct HarnessScenario {
+    /// The simulation part (harness tables removed).
+    pub loaded: LoadedScenario,
+    /// The system under test.
+    pub slam: Option<SlamConfig>,
+    /// Scoring and aggregation.
+    pub evaluation: Evaluation,
+    /// Pass criteria.
+    pub criteria: Vec<Criterion>,
+    /// Sweep axes from `[sweep]`: (dotted key, values).
+    pub sweep: Vec<(String, Vec<toml::Value>)>,
+}
+
+fn located(loaded: &LoadedScenario, key: &str, message: impl Into<String>) -> HarnessError {
+    HarnessError::config(&loaded.path, Some(&loaded.text), key, message)
+}
+
+/// Deserialises a harness table, turning serde's "unknown field `x`" into a located key error.
+fn table_into<T: serde::de::DeserializeOwned>(loaded: &LoadedScenario, name: &str, table: toml::Table) -> Result<T> {
+    toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| {
+        let message = e.message().trim().to_owned();
+        let field = message.split('`').nth(1).filter(|_| message.starts_with("unknown field"));
+        let key = field.map_or_else(|| name.to_owned(), |f| format!("{name}.{f}"));
+        located(loaded, &key, message)
+    })
+}
+
+impl HarnessScenario {
+    /// Loads a scenario file.
+    pub fn load(path: &Path) -> Result<Self> {
+        Self::from_loaded(LoadedScenario::load(path)?)
+    }
+
+    /// Splits a loaded scenario into its simulation part and its harness tables.
+    pub fn from_loaded(mut loaded: LoadedScenario) -> Result<Self> {
+        let s = &mut loaded.scenario;
+        let (slam, evaluation, criteria, sweep) = (s.slam.take(), s.evaluation.take(), s.criteria.take(), s.sweep.take());
+        let slam: Option<SlamConfig> = slam.map(|t| table_into(&loaded, "slam", t)).transpose()?;
+        if let Some(slam) = &slam {
+            check_template(&slam.command).map_err(|m| located(&loaded, "slam.command", m))?;
+            if !(slam.time_limit_s > 0.0 && slam.time_limit_s.is_finite()) {
+                return Err(located(&loaded, "slam.time_limit_s", "must be positive"));
+            }
+        }
+        let mut evaluation_table = evaluation.unwrap_or_default();
+        let aggregate = match evaluation_table.remove("aggregate") {
+            Some(v) => v.try_into().map_err(|e: toml::de::Error| located(&loaded, "evaluation.aggregate", e.message().trim()))?,
+            None => Aggregate::Mean,
+        };
+        let evaluation = Evaluation { protocol: table_into(&loaded, "evaluation", evaluation_table)?, aggregate };
+        evaluation.protocol.validate().map_err(|(key, message)| located(&loaded, &format!("evaluation.{key}"), message))?;
+        let criteria = parse_criteria(&loaded, criteria.unwrap_or_default())?;
+        let mut axes = Vec::new();
+        flatten_sweep(&loaded, "", &sweep.unwrap_or_default(), &mut axes)?;
+        Ok(Self { loaded, slam, evaluation, criteria, sweep: axes })
+    }
+
+    /// The scenario name.
+    pub fn name(&self) -> &str {
+        &self.loaded.scenario.name
+    }
+
+    /// The directory of the scenario file.
+    pub fn dir(&self) -> PathBuf {
+        self.loaded.base_dir.clone()
+    }
+}
+
+/// Checks that a command template uses only known placeholders.
+pub fn check_template(command: &str) -> std::result::Result<(), String> {
+    let mut rest = command;
+    while let Some(open) = rest.find('{') {
+        let after = &rest[open + 1..];
+        let close = after.find('}').ok_or_else(|| format!("unclosed '{{' in {command:?}"))?;
+        let name = &after[..close];
+        if !PLACEHOLDERS.contains(&name) {
+            return Err(format!("unknown placeholder {{{name}}} (known: {})", PLACEHOLDERS.map_join()));
+        }
+        rest = &after[close + 1..];
+    }
+    if command.trim().is_empty() {
+        return Err("empty command".into());
+    }
+    Ok(())
+}
+
+trait MapJoin {
+    fn map_join(&self) -> String;
+}
+impl MapJoin for &[&str] {
+    fn map_join(&self) -> String {
+        self.iter().map(|p| format!("{{{p}}}")).collect::<Vec<_>>().join(", ")
+    }
+}
+
+fn parse_criteria(loaded: &LoadedScenario, table: toml::Table) -> Result<Vec<Criterion>> {
+    let mut out = Vec::new();
+    for (key, value) in table {
+        let dotted = format!("criteria.{key}");
+        let (metric, lower_bound) = match key.strip_suffix("_min") {
+            Some(m) if QUALITY_METRICS.contains(&m) => (m.to_owned(), true),
+            _ if METRICS.contains(&key.as_str()) && !QUALITY_METRICS.contains(&key.as_str()) => (key.clone(), false),
+            _ => {
+                let known: Vec<String> =
+                    METRICS.iter().map(|m| if QUALITY_METRICS.contains(m) { format!("{m}_min") } else { (*m).to_owned() }).collect();
+                return Err(located(loaded, &dotted, format!("unknown criterion (known: {})", known.join(", "))));
+            }
+        };
+        let number = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+        let (success, acceptable, optional) = match &value {
+            toml::Value::Table(t) => {
+                if let Some(bad) = t.keys().find(|k| !["success", "acceptable", "optional"].contains(&k.as_str())) {
+                    return Err(located(loaded, &format!("{dotted}.{bad}"), "unknown key (expected success, acceptable, optional)"));
+                }
+                let success =
+                    t.get("success").and_then(number).ok_or_else(|| located(loaded, &dotted, "needs a numeric `success` value"))?;
+                let acceptable = match t.get("acceptable") {
+                    Some(v) => Some(number(v).ok_or_else(|| located(loaded, &format!("{dotted}.acceptable"), "must be a number"))?),
+                    None => None,
+                };
+                let optional = match t.get("optional") {
+                    Some(v) => v.as_bool().ok_or_else(|| located(loaded, &format!("{dotted}.optional"), "must be true or false"))?,
+                    None => false,
+                };
+                (success, acceptable, optional)
+            }
+            v => (
+                number(v).ok_or_else(|| located(loaded, &dotted, "must be a number or a table { success, acceptable, optional }"))?,
+                None,
+                false,
+            ),
+        };
+        if !success.is_finite() || acceptable.is_some_and(|a| !a.is_finite()) {
+            return Err(located(loaded, &dotted, "values must be finite"));
+        }
+        if let Some(a) = acceptable {
+            let looser = if lower_bound { a <= success } else { a >= success };
+            if !looser {
+                return Err(located(loaded, &dotted, format!("acceptable {a} must be looser than success {success}")));
+            }
+        }
+        out.push(Criterion { key, metric, lower_bound, success, acceptable, optional });
+    }
+    Ok(out)
+}
+
+fn flatten_sweep(loaded: &LoadedScenario, prefix: &str, table: &toml::Table, out: &mut Vec<(String, Vec<toml::Value>)>) -> Result<()> {
+    for (key, value) in table {
+        let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        match value {
+            toml::Value::Table(t) => flatten_sweep(loaded, &path, t, out)?,
+            toml::Value::Array(values) if !values.is_empty() => out.push((path, values.clone())),
+            _ => return Err(located(loaded, &format!("sweep.{path}"), "must be a non-empty list of values")),
+        }
+    }
+    Ok(())
+}
