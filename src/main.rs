@@ -149,6 +149,13 @@ struct RunArgs {
     /// System under test for every scenario, as a command template (overrides [slam]).
     #[arg(long)]
     system: Option<String>,
+    /// Keep trials already finished in OUT (their trial.json) instead of running them again.
+    #[arg(long)]
+    resume: bool,
+    /// Run only shard I of N (0-based) of the trials, storing them in OUT/trials; then run
+    /// once more with --resume (no --shard) to judge and report them all.
+    #[arg(long)]
+    shard: Option<isotherm::harness::batch::Shard>,
 }
 
 impl RunArgs {
@@ -165,6 +172,8 @@ impl RunArgs {
             seeds: self.seeds,
             system: self.system.clone(),
             progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            resume: self.resume,
+            shard: self.shard,
         })
     }
 }
@@ -260,6 +269,10 @@ fn run() -> Result<()> {
                 jobs.push(isotherm::harness::run::Job { name: scenario.name().to_owned(), scenario, parameters: Vec::new() });
             }
             let results = isotherm::harness::run::execute(&jobs, &options)?;
+            if let Some(shard) = options.shard {
+                println!("shard {}/{}: trials stored in {}", shard.index, shard.count, options.out.join("trials").display());
+                return Ok(());
+            }
             let out = &options.out;
             isotherm::harness::run::write_json(&out.join("summary.json"), &isotherm::harness::run::summary_json(&results, options.seeds))?;
             isotherm::harness::junit::write(&junit.unwrap_or_else(|| out.join("junit.xml")), &results)?;
@@ -273,8 +286,17 @@ fn run() -> Result<()> {
         Command::Sweep { scenario, sets, common } => {
             let options = common.options()?;
             let base = isotherm::harness::scenario::HarnessScenario::load(&scenario)?;
+            anyhow::ensure!(
+                base.slam.is_some() || common.system.is_some(),
+                "{}: no system under test: add a [slam] table with a command, or pass --system \"COMMAND TEMPLATE\"",
+                scenario.display()
+            );
             let axes = isotherm::harness::sweep::axes(&base, &sets)?;
             let results = isotherm::harness::sweep::sweep(&base, &axes, &options)?;
+            if let Some(shard) = options.shard {
+                println!("shard {}/{}: trials stored in {}", shard.index, shard.count, options.out.join("trials").display());
+                return Ok(());
+            }
             print_results(&results);
             println!("sweep: {} and {}", options.out.join("sweep.csv").display(), options.out.join("sweep.html").display());
         }

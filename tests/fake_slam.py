@@ -11,6 +11,7 @@ Standard library only, so it runs under any python3.
 import argparse
 import math
 import random
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -28,6 +29,7 @@ def main():
     p.add_argument("--gap-start-s", type=float, default=0.5)
     p.add_argument("--gap-end-s", type=float, default=1.5)
     p.add_argument("--stop-before-end-s", type=float, default=1.0)
+    p.add_argument("--renders", default=None, help="copy the ground-truth radiance of every 10th frame here as renders")
     a = p.parse_args()
     print(f"fake_slam: mode {a.mode}, seed {a.seed}, sequence {a.sequence}")
     if a.mode == "hang":
@@ -64,6 +66,10 @@ def main():
         Path(a.output).write_text("\n".join(out[: len(out) // 2]) + "\n")
         print("fake_slam: segmentation fault (simulated)", file=sys.stderr)
         return 3
+    if a.renders:
+        Path(a.renders).mkdir(parents=True, exist_ok=True)
+        for exr in sorted((Path(a.sequence) / "groundtruth" / "cam0" / "radiance").glob("*.exr"))[::10]:
+            shutil.copy(exr, Path(a.renders) / exr.name)
     Path(a.output).write_text("# fake_slam estimate\n" + "\n".join(out) + "\n")
     print(f"fake_slam: wrote {len(out)} poses")
     return 0

@@ -15,11 +15,11 @@ use crate::error::{HarnessError, Result};
 use isotherm_sequence::{Pose, Sequence, StampedPose};
 use isotherm_sim::scenario::Scenario;
 use isotherm_sim::trajectory::Trajectory;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// How the ground truth is evaluated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum GroundTruthSource {
     /// The continuous trajectory re-created from the manifest (exact).
@@ -31,7 +31,7 @@ pub enum GroundTruthSource {
 }
 
 /// What a score says about its ground truth.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GroundTruthInfo {
     /// Where the poses come from.
     pub source: GroundTruthSource,

@@ -18,10 +18,13 @@ const SIGMA: f64 = 1.5;
 const C1: f64 = 0.01 * 0.01;
 const C2: f64 = 0.03 * 0.03;
 
-/// PSNR of two [0, 1] images, dB (infinite for identical images).
+/// Largest PSNR reported, dB: identical images would give +∞, which JSON cannot hold.
+pub const MAX_PSNR_DB: f64 = 100.0;
+
+/// PSNR of two [0, 1] images, dB (capped at [`MAX_PSNR_DB`]).
 pub fn psnr(a: &[f64], b: &[f64]) -> f64 {
     let mse = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len().max(1) as f64;
-    20.0 * (1.0 / mse.sqrt()).log10()
+    (-10.0 * mse.log10()).min(MAX_PSNR_DB)
 }
 
 fn gaussian_window() -> [f64; WINDOW] {
@@ -162,4 +165,33 @@ pub fn score_renders(sequence: &Sequence, renders_dir: &Path) -> Result<Option<I
         ssim: renders.iter().map(|r| r.ssim).sum::<f64>() / n,
         renders,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_golden_values_from_an_independent_implementation() {
+        let text = include_str!("../../tests/golden/image_metrics.json");
+        let golden: serde_json::Value = serde_json::from_str(text).unwrap();
+        let read = |k: &str| -> Vec<f64> { golden[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect() };
+        let (a, b) = (read("a"), read("b"));
+        let (w, h) = (golden["width"].as_u64().unwrap() as usize, golden["height"].as_u64().unwrap() as usize);
+        let expected_psnr = golden["psnr_db"].as_f64().unwrap();
+        let expected_ssim = golden["ssim"].as_f64().unwrap();
+        assert!((psnr(&a, &b) - expected_psnr).abs() < 1e-9, "{} vs {expected_psnr}", psnr(&a, &b));
+        assert!((ssim(&a, &b, w, h) - expected_ssim).abs() < 1e-9, "{} vs {expected_ssim}", ssim(&a, &b, w, h));
+        assert!((ssim(&a, &a, w, h) - 1.0).abs() < 1e-12);
+        assert_eq!(psnr(&a, &a), MAX_PSNR_DB);
+    }
+
+    #[test]
+    fn an_affine_copy_of_the_reference_scores_perfectly() {
+        let reference = GrayImageF32 { width: 16, height: 12, data: (0..192).map(|i| 300.0 + (i as f32 * 0.37).sin()).collect() };
+        let render = GrayImageF32 { width: 16, height: 12, data: reference.data.iter().map(|v| 40.0 * v - 7.0).collect() };
+        let (x, y) = normalise_pair(&render, &reference);
+        assert!(psnr(&x, &y) > 60.0);
+        assert!((ssim(&x, &y, 16, 12) - 1.0).abs() < 1e-6);
+    }
 }

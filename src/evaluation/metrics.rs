@@ -92,10 +92,10 @@ pub struct Rpe {
     /// Mean of angle(E) / reference path length, degrees per metre.
     pub rotation_deg_per_m: f64,
     /// The pairs (start, end) as estimate indices.
-    #[serde(skip)]
+    #[serde(skip, default)]
     pub pairs: Vec<(usize, usize)>,
     /// Translation error of each pair, m.
-    #[serde(skip)]
+    #[serde(skip, default)]
     pub pair_translation_m: Vec<f64>,
 }
 

@@ -124,15 +124,15 @@ pub struct AlignmentResult {
     pub scale_error_pct: Option<f64>,
 }
 
-/// Per-pose series kept for plots (not serialised).
-#[derive(Debug, Clone, Default, PartialEq)]
+/// Per-pose series kept for plots (not part of a score's JSON; stored beside it by the harness).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ScoreSeries {
     /// Estimate timestamps, ns.
     pub timestamps_ns: Vec<i64>,
     /// Ground-truth positions.
-    pub reference_m: Vec<Vector3<f64>>,
+    pub reference_m: Vec<[f64; 3]>,
     /// Aligned estimate positions.
-    pub aligned_m: Vec<Vector3<f64>>,
+    pub aligned_m: Vec<[f64; 3]>,
     /// ATE translation error of each pose, m.
     pub ate_m: Vec<f64>,
     /// RPE (first delta): end timestamp and translation error of each pair.
@@ -140,7 +140,7 @@ pub struct ScoreSeries {
 }
 
 /// The score of one estimate.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Score {
     /// The protocol used.
     pub protocol: Protocol,
@@ -161,7 +161,7 @@ pub struct Score {
     /// Image metrics of renders.
     pub images: Option<ImageScores>,
     /// Series for plots.
-    #[serde(skip)]
+    #[serde(skip, default)]
     pub series: ScoreSeries,
 }
 
@@ -312,8 +312,8 @@ fn score_pairs(groundtruth: &GroundTruth, poses: &[StampedPose], reference: &[is
         images: None,
         series: ScoreSeries {
             timestamps_ns,
-            reference_m: ref_m,
-            aligned_m: aligned.iter().map(|p| p.translation.vector).collect(),
+            reference_m: ref_m.iter().map(|&p| p.into()).collect(),
+            aligned_m: aligned.iter().map(|p| p.translation.vector.into()).collect(),
             ate_m,
             rpe_m: rpe_series.unwrap_or_default(),
         },

@@ -144,8 +144,8 @@ fn scenario_section(out: &Path, r: &ScenarioResult, index: usize) -> String {
             "x [m]",
             "y [m]",
             &[
-                Series { label: "ground truth", points: s.reference_m.iter().map(|p| (p.x, p.y)).collect(), color: plots::TRUTH },
-                Series { label: "estimate", points: s.aligned_m.iter().map(|p| (p.x, p.y)).collect(), color: plots::ESTIMATE },
+                Series { label: "ground truth", points: s.reference_m.iter().map(|p| (p[0], p[1])).collect(), color: plots::TRUTH },
+                Series { label: "estimate", points: s.aligned_m.iter().map(|p| (p[0], p[1])).collect(), color: plots::ESTIMATE },
             ],
             true,
         );

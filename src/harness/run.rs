@@ -30,6 +30,10 @@ pub struct RunOptions {
     pub system: Option<String>,
     /// Show a progress bar.
     pub progress: bool,
+    /// Reuse trials already stored in `out` (their `trial.json`) instead of running them again.
+    pub resume: bool,
+    /// Run only this shard of the trials (and write nothing but their folders).
+    pub shard: Option<super::batch::Shard>,
 }
 
 /// A scenario to run (a file, or a sweep point of one).
@@ -98,7 +102,8 @@ fn safe_name(name: &str) -> String {
     name.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.=".contains(c) { c } else { '_' }).collect()
 }
 
-/// Runs jobs × seeds and judges them. Results are in job order.
+/// Runs jobs × seeds and judges them. Results are in job order; a sharded run only runs and
+/// stores its trials and returns no results (a later `resume` run over all shards judges them).
 pub fn execute(jobs: &[Job], options: &RunOptions) -> Result<Vec<ScenarioResult>> {
     let mut names = std::collections::HashSet::new();
     for job in jobs {
@@ -125,25 +130,38 @@ pub fn execute(jobs: &[Job], options: &RunOptions) -> Result<Vec<ScenarioResult>
             .progress_chars("=> "),
     );
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Trial>>> = Mutex::new(vec![None; specs.len()]);
+    let mut stored: Vec<Option<Trial>> = vec![None; specs.len()];
+    if options.resume {
+        for (slot, (_, spec)) in stored.iter_mut().zip(&specs) {
+            *slot = trial::load(&options.out.join(&spec.dir)).filter(|t| t.scenario == spec.name && t.seed == spec.seed);
+        }
+    }
+    let todo: Vec<usize> =
+        (0..specs.len()).filter(|&i| stored[i].is_none() && options.shard.is_none_or(|s| i as u64 % s.count == s.index)).collect();
+    bar.set_length(todo.len() as u64);
+    let results: Mutex<Vec<Option<Trial>>> = Mutex::new(stored);
     std::thread::scope(|scope| {
-        for _ in 0..options.jobs.max(1).min(specs.len().max(1)) {
-            scope.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                let Some((j, spec)) = specs.get(i) else { break };
-                bar.set_message(format!("{} seed {}", spec.name, spec.seed));
-                let system = override_system.as_ref().or(jobs[*j].scenario.slam.as_ref());
-                let t = trial::run(spec, system, &cache);
-                results.lock().unwrap_or_else(|p| p.into_inner())[i] = Some(t);
-                bar.inc(1);
+        for _ in 0..options.jobs.max(1).min(todo.len().max(1)) {
+            scope.spawn(|| {
+                while let Some(&i) = todo.get(next.fetch_add(1, Ordering::SeqCst)) {
+                    let (j, spec) = &specs[i];
+                    bar.set_message(format!("{} seed {}", spec.name, spec.seed));
+                    let system = override_system.as_ref().or(jobs[*j].scenario.slam.as_ref());
+                    let t = trial::run(spec, system, &cache);
+                    results.lock().unwrap_or_else(|p| p.into_inner())[i] = Some(t);
+                    bar.inc(1);
+                }
             });
         }
     });
     bar.finish_and_clear();
-    let trials: Vec<Trial> = results.into_inner().unwrap_or_else(|p| p.into_inner()).into_iter().flatten().collect();
+    let trials: Vec<Option<Trial>> = results.into_inner().unwrap_or_else(|p| p.into_inner());
+    if options.shard.is_some() {
+        return Ok(Vec::new());
+    }
     let mut out = Vec::new();
     for (j, job) in jobs.iter().enumerate() {
-        let mine: Vec<Trial> = specs.iter().zip(&trials).filter(|((jj, _), _)| *jj == j).map(|(_, t)| t.clone()).collect();
+        let mine: Vec<Trial> = specs.iter().zip(&trials).filter(|((jj, _), _)| *jj == j).filter_map(|(_, t)| t.clone()).collect();
         out.push(judge_job(job, mine));
     }
     Ok(out)

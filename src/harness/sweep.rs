@@ -89,6 +89,9 @@ pub fn jobs(base: &HarnessScenario, axes: &[(String, Vec<toml::Value>)]) -> Resu
 pub fn sweep(base: &HarnessScenario, axes: &[(String, Vec<toml::Value>)], options: &RunOptions) -> Result<Vec<ScenarioResult>> {
     let jobs = jobs(base, axes)?;
     let results = run::execute(&jobs, options)?;
+    if options.shard.is_some() {
+        return Ok(results);
+    }
     let out = &options.out;
     isotherm_sequence::atomic::write_file(&out.join("sweep.csv"), csv(axes, &results).as_bytes())?;
     let doc = serde_json::json!({

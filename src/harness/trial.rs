@@ -10,11 +10,11 @@ use crate::evaluation::groundtruth::GroundTruth;
 use crate::evaluation::{estimate, image_metrics, min_poses, score, Score};
 use isotherm_sequence::layout::CALIBRATION;
 use isotherm_sequence::Sequence;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// How a trial ended.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "status", content = "message", rename_all = "lowercase")]
 pub enum TrialOutcome {
     /// Scored.
@@ -26,7 +26,7 @@ pub enum TrialOutcome {
 }
 
 /// The record of one trial.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Trial {
     /// Scenario name (with sweep parameters).
     pub scenario: String,
@@ -79,7 +79,36 @@ pub fn run(spec: &TrialSpec, system: Option<&SlamConfig>, cache: &Cache) -> Tria
     if let Some(score) = &trial.score {
         let _ = crate::scoring::write_json(&spec.out.join(&spec.dir).join("score.json"), score);
     }
+    let _ = save(&spec.out.join(&spec.dir), &trial);
     trial
+}
+
+/// File holding a finished trial (with its plot series), for `--resume` and sharded runs.
+pub const TRIAL_FILE: &str = "trial.json";
+
+#[derive(Serialize, Deserialize)]
+struct Stored {
+    trial: Trial,
+    series: Option<crate::evaluation::ScoreSeries>,
+}
+
+fn save(dir: &Path, trial: &Trial) -> Result<(), HarnessError> {
+    std::fs::create_dir_all(dir).map_err(|e| HarnessError::io(dir, e))?;
+    let stored = Stored { trial: trial.clone(), series: trial.score.as_ref().map(|s| s.series.clone()) };
+    let text = serde_json::to_string(&stored).map_err(|e| HarnessError::Other(e.to_string()))?;
+    isotherm_sequence::atomic::write_file(&dir.join(TRIAL_FILE), text.as_bytes())?;
+    Ok(())
+}
+
+/// Loads a finished trial from its folder, if one is stored there.
+pub fn load(dir: &Path) -> Option<Trial> {
+    let text = std::fs::read_to_string(dir.join(TRIAL_FILE)).ok()?;
+    let stored: Stored = serde_json::from_str(&text).ok()?;
+    let mut trial = stored.trial;
+    if let (Some(score), Some(series)) = (trial.score.as_mut(), stored.series) {
+        score.series = series;
+    }
+    Some(trial)
 }
 
 fn execute(spec: &TrialSpec, system: Option<&SlamConfig>, cache: &Cache, trial: &mut Trial) -> Result<TrialOutcome, HarnessError> {

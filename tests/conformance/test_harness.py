@@ -54,6 +54,8 @@ def test_scores_are_the_predicted_ones(selftest_run):
     metric = lambda name, key: s[name]["metrics"][key]["mean"]
     assert metric("selftest-perfect", "ate_rmse_m") < 1e-6
     assert metric("selftest-perfect", "coverage") == 1.0
+    # Its renders are the ground-truth radiance: PSNR at its cap, SSIM 1.
+    assert metric("selftest-perfect", "psnr_db") == 100.0 and metric("selftest-perfect", "ssim") == pytest.approx(1.0, abs=1e-9)
     # 1 cm per axis: E[RMSE] = σ√3 (less the few degrees of freedom the alignment absorbs).
     assert metric("selftest-noise", "ate_rmse_m") == pytest.approx(0.01 * np.sqrt(3), rel=0.2)
     assert metric("selftest-drift", "ate_rmse_m") > 0.03
