@@ -15,7 +15,9 @@ pub fn score_files(
     renders: Option<&Path>,
     protocol: &Protocol,
 ) -> Result<Score> {
-    let estimate = estimate::read_tum(estimate_path)?;
+    let (estimate, reference) =
+        rayon::join(|| estimate::read_tum(estimate_path), || reference.map(|path| (path, estimate::read_tum(path))));
+    let estimate = estimate?;
     match (sequence, reference) {
         (Some(dir), _) => {
             let sequence = Sequence::open(dir)?;
@@ -29,8 +31,8 @@ pub fn score_files(
             }
             Ok(result)
         }
-        (None, Some(path)) => {
-            let reference = estimate::read_tum(path)?;
+        (None, Some((path, reference))) => {
+            let reference = reference?;
             let groundtruth = GroundTruth::from_reference(reference.poses, path)?;
             score(&groundtruth, &estimate, estimate_path, protocol)
         }

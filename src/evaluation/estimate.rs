@@ -20,49 +20,58 @@ pub struct EstimateFile {
     pub lines: Vec<usize>,
 }
 
-/// Parses TUM text; `path` names the file in errors.
+/// Parses one data line into a pose.
+fn parse_line(path: &Path, line: usize, trimmed: &str) -> Result<StampedPose> {
+    let mut fields = [""; 8];
+    let mut count = 0;
+    for field in trimmed.split_ascii_whitespace() {
+        if count < 8 {
+            fields[count] = field;
+        }
+        count += 1;
+    }
+    if count != 8 {
+        return Err(HarnessError::estimate(path, Some(line), format!("expected 8 columns (t tx ty tz qx qy qz qw), found {count}")));
+    }
+    let timestamp_ns =
+        parse_seconds(fields[0]).ok_or_else(|| HarnessError::estimate(path, Some(line), format!("bad timestamp {:?}", fields[0])))?;
+    let mut values = [0.0_f64; 7];
+    for (value, field) in values.iter_mut().zip(&fields[1..]) {
+        *value = field.parse().map_err(|_| HarnessError::estimate(path, Some(line), format!("not a number: {field:?}")))?;
+    }
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(HarnessError::Estimate {
+            path: path.to_path_buf(),
+            line: Some(line),
+            message: "non-finite pose (NaN or Inf)".into(),
+            non_finite: true,
+        });
+    }
+    let q = Quaternion::new(values[6], values[3], values[4], values[5]);
+    if !(q.norm() > 1e-6) {
+        return Err(HarnessError::estimate(path, Some(line), "zero quaternion"));
+    }
+    let pose = Pose::from_parts(Translation3::new(values[0], values[1], values[2]), UnitQuaternion::from_quaternion(q));
+    Ok(StampedPose { timestamp_ns, pose })
+}
+
+/// Parses TUM text; `path` names the file in errors (the first bad line, in file order).
+///
+/// Lines are parsed in parallel (rayon): parsing is most of the cost of scoring a long
+/// trajectory, and the result does not depend on the thread count.
 pub fn parse_tum(path: &Path, text: &str) -> Result<EstimateFile> {
-    let mut poses: Vec<StampedPose> = Vec::new();
-    let mut lines = Vec::new();
-    for (index, raw) in text.lines().enumerate() {
-        let line = index + 1;
-        let trimmed = raw.trim();
-        if trimmed.is_empty() || trimmed.starts_with('#') {
-            continue;
+    use rayon::prelude::*;
+    let data: Vec<(usize, &str)> =
+        text.lines().enumerate().map(|(i, raw)| (i + 1, raw.trim())).filter(|(_, t)| !t.is_empty() && !t.starts_with('#')).collect();
+    let parsed: Vec<Result<StampedPose>> = data.par_iter().with_min_len(4096).map(|&(line, t)| parse_line(path, line, t)).collect();
+    let mut poses: Vec<StampedPose> = Vec::with_capacity(parsed.len());
+    let mut lines = Vec::with_capacity(parsed.len());
+    for (pose, &(line, _)) in parsed.into_iter().zip(&data) {
+        let pose = pose?;
+        if poses.last().is_some_and(|previous| pose.timestamp_ns <= previous.timestamp_ns) {
+            return Err(HarnessError::estimate(path, Some(line), "timestamps must increase strictly (duplicate or out of order)"));
         }
-        let fields: Vec<&str> = trimmed.split_whitespace().collect();
-        if fields.len() != 8 {
-            return Err(HarnessError::estimate(
-                path,
-                Some(line),
-                format!("expected 8 columns (t tx ty tz qx qy qz qw), found {}", fields.len()),
-            ));
-        }
-        let timestamp_ns =
-            parse_seconds(fields[0]).ok_or_else(|| HarnessError::estimate(path, Some(line), format!("bad timestamp {:?}", fields[0])))?;
-        let mut values = [0.0_f64; 7];
-        for (value, field) in values.iter_mut().zip(&fields[1..]) {
-            *value = field.parse().map_err(|_| HarnessError::estimate(path, Some(line), format!("not a number: {field:?}")))?;
-        }
-        if values.iter().any(|v| !v.is_finite()) {
-            return Err(HarnessError::Estimate {
-                path: path.to_path_buf(),
-                line: Some(line),
-                message: "non-finite pose (NaN or Inf)".into(),
-                non_finite: true,
-            });
-        }
-        let q = Quaternion::new(values[6], values[3], values[4], values[5]);
-        if !(q.norm() > 1e-6) {
-            return Err(HarnessError::estimate(path, Some(line), "zero quaternion"));
-        }
-        if let Some(previous) = poses.last() {
-            if timestamp_ns <= previous.timestamp_ns {
-                return Err(HarnessError::estimate(path, Some(line), "timestamps must increase strictly (duplicate or out of order)"));
-            }
-        }
-        let pose = Pose::from_parts(Translation3::new(values[0], values[1], values[2]), UnitQuaternion::from_quaternion(q));
-        poses.push(StampedPose { timestamp_ns, pose });
+        poses.push(pose);
         lines.push(line);
     }
     Ok(EstimateFile { poses, lines })

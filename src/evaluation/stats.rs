@@ -33,10 +33,12 @@ impl ErrorStats {
         let mean = values.iter().sum::<f64>() * inv_n;
         let mean_sq = values.iter().map(|v| v * v).sum::<f64>() * inv_n;
         let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() * inv_n;
-        let mut sorted = values.to_vec();
-        sorted.sort_by(f64::total_cmp);
-        let median = if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) };
-        Self { rmse: mean_sq.sqrt(), mean, median, std: var.sqrt(), min: sorted[0], max: sorted[n - 1], count: n }
+        let (min, max) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        // Median by selection (O(n)); for an even count, the largest of the lower half joins it.
+        let mut work = values.to_vec();
+        let (lower, &mut upper_mid, _) = work.select_nth_unstable_by(n / 2, f64::total_cmp);
+        let median = if n % 2 == 1 { upper_mid } else { 0.5 * (lower.iter().copied().fold(f64::NEG_INFINITY, f64::max) + upper_mid) };
+        Self { rmse: mean_sq.sqrt(), mean, median, std: var.sqrt(), min, max, count: n }
     }
 }
 
