@@ -5,6 +5,7 @@
 //! `main.rs` wraps them.
 
 pub mod bench;
+pub mod bench_raster;
 pub mod error;
 pub mod evaluation;
 pub mod harness;

@@ -108,6 +108,27 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Read a 3DGS PLY map (ours or another tool's) and write it in isotherm's layout.
+    MapConvert {
+        /// Input PLY.
+        input: PathBuf,
+        /// Output PLY.
+        output: PathBuf,
+    },
+    /// Print a summary of a 3DGS PLY map.
+    MapInfo {
+        /// PLY file.
+        map: PathBuf,
+    },
+    /// Measure the rasterizer: forward and forward + backward, 10k/50k/200k Gaussians.
+    BenchRasterizer {
+        /// Runs per configuration (median reported).
+        #[arg(long, default_value_t = 7)]
+        runs: usize,
+        /// Gaussian counts.
+        #[arg(long, value_delimiter = ',', default_values_t = [10_000, 30_000, 50_000, 200_000])]
+        counts: Vec<usize>,
+    },
     /// Print the band radiance L(T) (W·m⁻²·sr⁻¹) and dL/dT of blackbody temperatures (K).
     Radiance {
         /// Temperatures, K.
@@ -334,6 +355,19 @@ fn run() -> Result<()> {
             if let Some(why) = &score.failed {
                 anyhow::bail!("the run failed: {why}");
             }
+        }
+        Command::MapConvert { input, output } => {
+            let map: isotherm_slam::GaussianMap<f32> = isotherm_slam::ply::read(&input)?;
+            isotherm_slam::ply::write(&output, &map)?;
+            println!("{}: {} Gaussians", output.display(), map.len());
+        }
+        Command::MapInfo { map } => {
+            let m: isotherm_slam::GaussianMap<f32> = isotherm_slam::ply::read(&map)?;
+            println!("{}", isotherm::bench_raster::map_summary(&m));
+        }
+        Command::BenchRasterizer { runs, counts } => {
+            anyhow::ensure!(runs >= 1, "--runs must be at least 1");
+            print!("{}", isotherm::bench_raster::rasterizer(&counts, runs));
         }
         Command::Radiance { temperatures_k, band_um } => {
             let band = isotherm_sim::radiometry::BandRadiance::new(&isotherm_sim::radiometry::BandConfig {

@@ -1,0 +1,111 @@
+//! `isotherm bench-rasterizer`: forward and forward + backward times of the CPU rasterizer on
+//! synthetic room-sized maps, median of several runs, each at 1 thread (the baseline) and at
+//! all cores in the same run; and `isotherm map-info`.
+
+use isotherm_sequence::Pose;
+use isotherm_slam::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer};
+use isotherm_slam::{Gaussian, GaussianMap, Intrinsics, View};
+use std::fmt::Write as _;
+use std::time::Instant;
+
+/// A synthetic map of `n` Gaussians filling a 60° frustum between 1 and 5 m: scales
+/// log-uniform in 1–5 cm (anisotropic), opacities 0.3–0.95 (a deterministic hash sequence).
+pub fn synthetic_map(n: usize) -> GaussianMap<f32> {
+    let mut state = 0x1234_5678_9ABC_DEF0_u64;
+    let mut u = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut map = GaussianMap::new();
+    for _ in 0..n {
+        let z = 1.0 + 4.0 * u();
+        let half = 0.6 * z;
+        let log_scale = [(0.01f64 * 5f64.powf(u())).ln(), (0.01f64 * 5f64.powf(u())).ln(), (0.01f64 * 5f64.powf(u())).ln()];
+        let o = 0.3 + 0.65 * u();
+        map.push(Gaussian {
+            mean: [((2.0 * u() - 1.0) * half) as f32, ((2.0 * u() - 1.0) * half * 0.8) as f32, z as f32],
+            log_scale: log_scale.map(|v| v as f32),
+            rotation: [u() as f32 + 0.1, u() as f32 - 0.5, u() as f32 - 0.5, u() as f32 - 0.5],
+            opacity_logit: (o / (1.0 - o)).ln() as f32,
+            intensity: u() as f32,
+        });
+    }
+    map
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn time_config(map: &GaussianMap<f32>, view: &View, runs: usize) -> (f64, f64, usize, usize) {
+    let n = view.intrinsics.width * view.intrinsics.height;
+    let grad: Vec<f32> = (0..n).map(|i| ((i % 7) as f32 - 3.0) / n as f32).collect();
+    let (mut fwd, mut both) = (Vec::new(), Vec::new());
+    let (mut visible, mut entries) = (0, 0);
+    for _ in 0..runs + 1 {
+        let start = Instant::now();
+        let r = CpuRasterizer.render(map, view);
+        let t_fwd = start.elapsed().as_secs_f64();
+        let _ = CpuRasterizer.backward(map, view, &r, &PixelGrads { intensity: &grad, depth: &grad, opacity: &[] });
+        let t_both = start.elapsed().as_secs_f64();
+        fwd.push(t_fwd);
+        both.push(t_both);
+        visible = r.state.visible.len();
+        entries = r.state.tiles.entries.len();
+    }
+    // The first run warms caches and allocators; it is not counted.
+    (median(fwd[1..].to_vec()) * 1e3, median(both[1..].to_vec()) * 1e3, visible, entries)
+}
+
+/// The benchmark table (Markdown).
+pub fn rasterizer(counts: &[usize], runs: usize) -> String {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut out = String::from("| resolution | Gaussians | visible | tile entries | threads | forward ms | forward + backward ms | speed-up vs 1 thread |\n|---|---|---|---|---|---|---|---|\n");
+    for (w, h) in [(320usize, 256usize), (640, 512)] {
+        let view = View { intrinsics: Intrinsics::from_hfov(w, h, 60.0), camera_from_world: Pose::identity() };
+        for &n in counts {
+            let map = synthetic_map(n);
+            let mut base = None;
+            for threads in [1, cores] {
+                let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else { continue };
+                let (f, b, visible, entries) = pool.install(|| time_config(&map, &view, runs));
+                let speedup = base.map_or(1.0, |b0: f64| b0 / b);
+                base.get_or_insert(b);
+                let _ = writeln!(out, "| {w}×{h} | {n} | {visible} | {entries} | {threads} | {f:.2} | {b:.2} | {speedup:.2} |");
+            }
+        }
+    }
+    out
+}
+
+/// A one-paragraph summary of a map.
+pub fn map_summary(map: &GaussianMap<f32>) -> String {
+    let n = map.len();
+    if n == 0 {
+        return "0 Gaussians".into();
+    }
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for m in &map.means {
+        for k in 0..3 {
+            lo[k] = lo[k].min(m[k]);
+            hi[k] = hi[k].max(m[k]);
+        }
+    }
+    let mean_opacity = (0..n).map(|i| f64::from(map.opacity(i))).sum::<f64>() / n as f64;
+    let mean_scale = map.log_scales.iter().flatten().map(|&v| f64::from(v).exp()).sum::<f64>() / (3 * n) as f64;
+    let (imin, imax) = map.intensities.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    format!(
+        "{n} Gaussians; bounds [{:.3}, {:.3}, {:.3}] – [{:.3}, {:.3}, {:.3}] m; mean opacity {mean_opacity:.3}; mean scale {:.4} m; intensity {imin:.4} – {imax:.4}",
+        lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], mean_scale
+    )
+}
