@@ -21,6 +21,7 @@ pub mod rasterizer;
 pub mod real;
 pub mod reference;
 pub mod se3;
+mod simd;
 pub mod tiles;
 
 pub use camera::{Intrinsics, View};

@@ -35,6 +35,8 @@ pub struct Splat<R: Real> {
     pub intensity: R,
     /// Half-widths of the opacity-aware bounding box, px.
     pub extent: [R; 2],
+    /// −ln(255·o): below this exponent α < 1/255, so the pixel is skipped without an exp.
+    pub power_min: R,
 }
 
 /// Camera quantities in the rasterizer's precision.
@@ -176,7 +178,7 @@ pub fn project<R: Real>(map: &GaussianMap<R>, i: usize, cam: &CameraParams<R>) -
     {
         return None;
     }
-    Some(Splat { mean2d, conic, depth: z, opacity, intensity: map.intensities[i], extent })
+    Some(Splat { mean2d, conic, depth: z, opacity, intensity: map.intensities[i], extent, power_min: -(R::of(0.5) * k) })
 }
 
 /// Gradients of the loss with respect to one splat's outputs.

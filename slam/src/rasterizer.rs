@@ -19,6 +19,7 @@ use crate::projection::{project, project_backward, CameraParams, GaussianGrad, S
 use crate::real::Real;
 use crate::tiles::{bin, pixel_box, PixelBox, TileLists, TILE};
 use rayon::prelude::*;
+use std::any::Any;
 
 /// Transmittance below which a pixel stops.
 pub const T_MIN: f64 = 1e-4;
@@ -99,10 +100,10 @@ pub fn alpha_at<R: Real>(s: &Splat<R>, px: usize, py: usize) -> Option<(R, R, R,
     let dx = R::of(px as f64 + 0.5) - s.mean2d[0];
     let dy = R::of(py as f64 + 0.5) - s.mean2d[1];
     let power = -R::of(0.5) * (s.conic[0] * dx * dx + s.conic[2] * dy * dy) - s.conic[1] * dx * dy;
-    if power > R::zero() {
+    if power > R::zero() || power < s.power_min {
         return None;
     }
-    let gauss = power.exp();
+    let gauss = power.exp_splat();
     let raw = s.opacity * gauss;
     if raw < R::of(ALPHA_MIN) {
         return None;
@@ -111,15 +112,68 @@ pub fn alpha_at<R: Real>(s: &Splat<R>, px: usize, py: usize) -> Option<(R, R, R,
     Some(if raw > max { (max, gauss, dx, dy, true) } else { (raw, gauss, dx, dy, false) })
 }
 
+/// The columns of row `py` inside the splat's α ≥ 1/255 ellipse (widened by a pixel, so
+/// rounding never drops one; [`alpha_at`] decides), clipped to `[x0, x1]`.
+#[inline(always)]
+pub fn row_span<R: Real>(s: &Splat<R>, py: usize, x0: usize, x1: usize) -> Option<(usize, usize)> {
+    // a·dx² + 2b·dy·dx + c·dy² ≤ K, K = −2·power_min.
+    let [a, b, c] = s.conic;
+    let dy = R::of(py as f64 + 0.5) - s.mean2d[1];
+    let k = -R::of(2.0) * s.power_min;
+    let disc = b * b * dy * dy - a * (c * dy * dy - k);
+    if !(disc >= R::zero()) || !(a > R::zero()) {
+        return None;
+    }
+    let root = disc.sqrt();
+    let centre = s.mean2d[0] - b * dy / a - R::of(0.5);
+    // Truncating casts plus the one-pixel widening stand in for floor/ceil (libm calls on
+    // baseline x86-64); the span only has to contain the ellipse's pixels.
+    let lo = (centre - root / a).f64() - 2.0;
+    let hi = (centre + root / a).f64() + 2.0;
+    let lo = if lo > x0 as f64 { lo as usize } else { x0 };
+    let hi = if hi < x1 as f64 { hi as usize } else { x1 };
+    (lo <= hi).then_some((lo, hi))
+}
+
 fn tile_origin(tiles: &TileLists, t: usize) -> (usize, usize) {
     ((t % tiles.tiles_x) * TILE, (t / tiles.tiles_x) * TILE)
 }
 
-struct TileForward<R: Real> {
-    color: [R; TILE * TILE],
-    depth: [R; TILE * TILE],
-    t: [R; TILE * TILE],
-    n: [u32; TILE * TILE],
+/// One tile's forward outputs (row-major 16×16, lanes outside the image unused).
+pub(crate) struct TileForward<R: Real> {
+    pub(crate) color: [R; TILE * TILE],
+    pub(crate) depth: [R; TILE * TILE],
+    pub(crate) t: [R; TILE * TILE],
+    pub(crate) n: [u32; TILE * TILE],
+}
+
+impl<R: Real> TileForward<R> {
+    pub(crate) fn empty() -> Self {
+        Self { color: [R::zero(); TILE * TILE], depth: [R::zero(); TILE * TILE], t: [R::one(); TILE * TILE], n: [0; TILE * TILE] }
+    }
+}
+
+/// Use the SIMD f32 kernels when `R` is f32, the scalar ones otherwise (f64).
+fn forward_dispatch<R: Real>(state: &ForwardState<R>, t: usize, width: usize, height: usize) -> TileForward<R> {
+    if let Some(s32) = (state as &dyn Any).downcast_ref::<ForwardState<f32>>() {
+        let (ox, oy) = tile_origin(&s32.tiles, t);
+        let out: Box<dyn Any> = Box::new(crate::simd::forward_tile(s32, t, ox, oy, width, height));
+        if let Ok(out) = out.downcast::<TileForward<R>>() {
+            return *out;
+        }
+    }
+    forward_tile(state, t, width, height)
+}
+
+fn backward_dispatch<R: Real>(render: &Render<R>, grads: &PixelGrads<R>, t: usize) -> Vec<SplatGrad<R>> {
+    if let Some(r32) = (render as &dyn Any).downcast_ref::<Render<f32>>() {
+        let (ox, oy) = tile_origin(&r32.state.tiles, t);
+        let out: Box<dyn Any> = Box::new(crate::simd::backward_tile(r32, grads.intensity, grads.depth, grads.opacity, t, ox, oy));
+        if let Ok(out) = out.downcast::<Vec<SplatGrad<R>>>() {
+            return *out;
+        }
+    }
+    backward_tile(render, grads, t)
 }
 
 fn forward_tile<R: Real>(state: &ForwardState<R>, t: usize, width: usize, height: usize) -> TileForward<R> {
@@ -136,7 +190,8 @@ fn forward_tile<R: Real>(state: &ForwardState<R>, t: usize, width: usize, height
         let (x0, x1) = ((b.x0 as usize).max(ox), (b.x1 as usize).min(ox + tw - 1));
         let (y0, y1) = ((b.y0 as usize).max(oy), (b.y1 as usize).min(oy + th - 1));
         for py in y0..=y1 {
-            for px in x0..=x1 {
+            let Some((xa, xb)) = row_span(s, py, x0, x1) else { continue };
+            for px in xa..=xb {
                 let i = (py - oy) * TILE + (px - ox);
                 if done[i] {
                     continue;
@@ -190,7 +245,7 @@ impl<R: Real> Rasterizer<R> for CpuRasterizer {
         let tiles = bin(&splats, &boxes, width, height);
         let mut state = ForwardState { visible, splats, boxes, tiles, t_final: Vec::new(), n_contrib: Vec::new() };
         let n_tiles = state.tiles.tiles_x * state.tiles.tiles_y;
-        let results: Vec<TileForward<R>> = (0..n_tiles).into_par_iter().map(|t| forward_tile(&state, t, width, height)).collect();
+        let results: Vec<TileForward<R>> = (0..n_tiles).into_par_iter().map(|t| forward_dispatch(&state, t, width, height)).collect();
         let n = width * height;
         let (mut intensity, mut depth, mut opacity) = (vec![R::zero(); n], vec![R::zero(); n], vec![R::zero(); n]);
         let (mut t_final, mut n_contrib) = (vec![R::one(); n], vec![0u32; n]);
@@ -227,7 +282,7 @@ impl<R: Real> Rasterizer<R> for CpuRasterizer {
         let cam = CameraParams::<R>::new(view);
         let state = &render.state;
         let n_tiles = state.tiles.tiles_x * state.tiles.tiles_y;
-        let per_tile: Vec<Vec<SplatGrad<R>>> = (0..n_tiles).into_par_iter().map(|t| backward_tile(render, grads, t)).collect();
+        let per_tile: Vec<Vec<SplatGrad<R>>> = (0..n_tiles).into_par_iter().map(|t| backward_dispatch(render, grads, t)).collect();
         let mut splat_grads = vec![SplatGrad::<R>::default(); state.splats.len()];
         for (t, local) in per_tile.iter().enumerate() {
             for (&v, g) in state.tiles.list(t).iter().zip(local) {
@@ -320,7 +375,8 @@ fn backward_tile<R: Real>(render: &Render<R>, grads: &PixelGrads<R>, t: usize) -
         let (y0, y1) = ((b.y0 as usize).max(oy), (b.y1 as usize).min(oy + th - 1));
         let acc = &mut local[k];
         for py in y0..=y1 {
-            for px in x0..=x1 {
+            let Some((xa, xb)) = row_span(s, py, x0, x1) else { continue };
+            for px in xa..=xb {
                 let i = (py - oy) * TILE + (px - ox);
                 if k as u32 >= n_c[i] {
                     continue;

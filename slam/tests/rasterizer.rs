@@ -191,3 +191,53 @@ fn every_gradient_matches_central_differences() {
         total.checked + total.skipped
     );
 }
+
+#[test]
+fn f32_kernels_agree_with_the_checked_f64_gradients() {
+    for (seed, (w, h), n) in [(31u64, (70, 45), 80), (32, (33, 17), 30)] {
+        let mut rng = Rng(seed);
+        let map = scene(&mut rng, n, (-3.0, -1.3), (0.2, 0.9));
+        let v = view(w, h);
+        let loss = Loss::new(&mut rng, w * h);
+        let r64 = CpuRasterizer.render(&map, &v);
+        let g64 = CpuRasterizer.backward(&map, &v, &r64, &PixelGrads { intensity: &loss.wc, depth: &loss.wd, opacity: &loss.wa }).unwrap();
+        let map32 = map.cast::<f32>();
+        let to32 = |x: &[f64]| x.iter().map(|&v| v as f32).collect::<Vec<f32>>();
+        let (wc, wd, wa) = (to32(&loss.wc), to32(&loss.wd), to32(&loss.wa));
+        let r32 = CpuRasterizer.render(&map32, &v);
+        let g32 = CpuRasterizer.backward(&map32, &v, &r32, &PixelGrads { intensity: &wc, depth: &wd, opacity: &wa }).unwrap();
+        let widen = |m: &GaussianMap<f32>| -> Vec<f64> {
+            let mut out: Vec<f64> = m
+                .means
+                .iter()
+                .flatten()
+                .chain(m.log_scales.iter().flatten())
+                .chain(m.rotations.iter().flatten())
+                .map(|&x| f64::from(x))
+                .collect();
+            out.extend(m.opacity_logits.iter().chain(&m.intensities).map(|&x| f64::from(x)));
+            out
+        };
+        let a = widen(&g32.map);
+        let b = widen(&g64.map.cast::<f32>());
+        let largest = b.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        let mut bad = 0;
+        for (x, y) in a.iter().zip(&b) {
+            if (x - y).abs() > 1e-3 * y.abs().max(1e-3 * largest) {
+                bad += 1;
+            }
+        }
+        // A handful of pixels may flip the α ≥ 1/255 decision between f32 and f64.
+        eprintln!("f32 vs f64: {bad} of {} differ", a.len());
+        assert!(bad * 100 <= a.len(), "{bad} of {} f32 gradients differ from f64 by more than 1e-3", a.len());
+        for k in 0..6 {
+            assert!(
+                (g32.pose[k] - g64.pose[k]).abs()
+                    <= 1e-2 * g64.pose[k].abs().max(1e-3 * g64.pose.iter().fold(0.0, |m: f64, x| m.max(x.abs()))),
+                "pose[{k}]: {} vs {}",
+                g32.pose[k],
+                g64.pose[k]
+            );
+        }
+    }
+}
