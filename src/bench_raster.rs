@@ -1,5 +1,6 @@
 //! `isotherm bench-rasterizer`: forward and forward + backward times of the CPU rasterizer on
-//! synthetic room-sized maps, median of several runs, each at 1 thread (the baseline) and at
+//! two synthetic maps — a SLAM-like room ([`surface_map`]) and a dense volume of large,
+//! overlapping splats ([`volume_map`], the stress case) — median of several runs, each at 1 thread (the baseline) and at
 //! all cores in the same run; and `isotherm map-info`.
 
 use isotherm_sequence::Pose;
@@ -8,17 +9,67 @@ use isotherm_slam::{Gaussian, GaussianMap, Intrinsics, View};
 use std::fmt::Write as _;
 use std::time::Instant;
 
-/// A synthetic map of `n` Gaussians filling a 60° frustum between 1 and 5 m: scales
-/// log-uniform in 1–5 cm (anisotropic), opacities 0.3–0.95 (a deterministic hash sequence).
-pub fn synthetic_map(n: usize) -> GaussianMap<f32> {
-    let mut state = 0x1234_5678_9ABC_DEF0_u64;
-    let mut u = move || {
+fn hash_stream(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
         state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = state;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    };
+    }
+}
+
+/// A SLAM-like map of a 6 × 3 × 6 m room seen from its middle (camera at the origin looking
+/// down +z): 80 % of the Gaussians are back-projected from random pixels onto the visible
+/// walls, floor and ceiling — as depth-based initialisation does — as flat discs whose
+/// in-plane σ is the point spacing (√(pixels / n) px at their depth) and whose thickness is a
+/// tenth of it; 20 % lie on the surfaces behind the camera. Opacities 0.5–0.99.
+pub fn surface_map(n: usize, intrinsics: &Intrinsics) -> GaussianMap<f32> {
+    let mut u = hash_stream(0x0BAD_5EED);
+    let spacing_px = ((intrinsics.width * intrinsics.height) as f64 / n as f64).sqrt();
+    let mut map = GaussianMap::new();
+    for i in 0..n {
+        let behind = i % 5 == 4;
+        let (px, py) = (u() * intrinsics.width as f64, u() * intrinsics.height as f64);
+        let mut d = [(px - intrinsics.cx) / intrinsics.fx, (py - intrinsics.cy) / intrinsics.fy, 1.0];
+        if behind {
+            d = [d[0] * 2.0, d[1] * 2.0, -1.0];
+        }
+        let bounds = [3.0, 1.5, 3.0];
+        let (mut t, mut axis) = (f64::INFINITY, 0);
+        for k in 0..3 {
+            if d[k] != 0.0 {
+                let tk = bounds[k] / d[k].abs();
+                if tk < t {
+                    (t, axis) = (tk, k);
+                }
+            }
+        }
+        let p = [d[0] * t, d[1] * t, d[2] * t];
+        let sigma = spacing_px * p[2].abs().max(0.3) / intrinsics.fx;
+        // Rotate the disc's thin z axis onto the surface normal (a world axis).
+        let rotation = match axis {
+            0 => [std::f64::consts::FRAC_1_SQRT_2, 0.0, std::f64::consts::FRAC_1_SQRT_2, 0.0],
+            1 => [std::f64::consts::FRAC_1_SQRT_2, std::f64::consts::FRAC_1_SQRT_2, 0.0, 0.0],
+            _ => [1.0, 0.0, 0.0, 0.0],
+        };
+        let o = 0.5 + 0.49 * u();
+        map.push(Gaussian {
+            mean: p.map(|v| v as f32),
+            log_scale: [sigma.ln() as f32, sigma.ln() as f32, (0.1 * sigma).ln() as f32],
+            rotation: rotation.map(|v| v as f32),
+            opacity_logit: (o / (1.0 - o)).ln() as f32,
+            intensity: u() as f32,
+        });
+    }
+    map
+}
+
+/// A synthetic map of `n` Gaussians filling a 60° frustum between 1 and 5 m: scales
+/// log-uniform in 1–5 cm (anisotropic), opacities 0.3–0.95 (a deterministic hash sequence).
+pub fn volume_map(n: usize) -> GaussianMap<f32> {
+    let mut u = hash_stream(0x1234_5678_9ABC_DEF0);
     let mut map = GaussianMap::new();
     for _ in 0..n {
         let z = 1.0 + 4.0 * u();
@@ -66,21 +117,26 @@ fn time_config(map: &GaussianMap<f32>, view: &View, runs: usize) -> (f64, f64, u
     (median(fwd[1..].to_vec()) * 1e3, median(both[1..].to_vec()) * 1e3, visible, entries)
 }
 
-/// The benchmark table (Markdown).
-pub fn rasterizer(counts: &[usize], runs: usize) -> String {
+/// The benchmark table (Markdown), both scenes.
+pub fn rasterizer(scenes: &[String], counts: &[usize], runs: usize) -> String {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut out = String::from("| resolution | Gaussians | visible | tile entries | threads | forward ms | forward + backward ms | speed-up vs 1 thread |\n|---|---|---|---|---|---|---|---|\n");
-    for (w, h) in [(320usize, 256usize), (640, 512)] {
-        let view = View { intrinsics: Intrinsics::from_hfov(w, h, 60.0), camera_from_world: Pose::identity() };
-        for &n in counts {
-            let map = synthetic_map(n);
-            let mut base = None;
-            for threads in [1, cores] {
-                let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else { continue };
-                let (f, b, visible, entries) = pool.install(|| time_config(&map, &view, runs));
-                let speedup = base.map_or(1.0, |b0: f64| b0 / b);
-                base.get_or_insert(b);
-                let _ = writeln!(out, "| {w}×{h} | {n} | {visible} | {entries} | {threads} | {f:.2} | {b:.2} | {speedup:.2} |");
+    let mut out = String::from(
+        "| scene | resolution | Gaussians | visible | tile entries | threads | forward ms | forward + backward ms | speed-up vs 1 thread |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for scene in scenes.iter().map(String::as_str) {
+        for (w, h) in [(320usize, 256usize), (640, 512)] {
+            let view = View { intrinsics: Intrinsics::from_hfov(w, h, 60.0), camera_from_world: Pose::identity() };
+            for &n in counts {
+                let map = if scene == "surface" { surface_map(n, &view.intrinsics) } else { volume_map(n) };
+                let mut base = None;
+                for threads in [1, cores] {
+                    let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else { continue };
+                    let (f, b, visible, entries) = pool.install(|| time_config(&map, &view, runs));
+                    let speedup = base.map_or(1.0, |b0: f64| b0 / b);
+                    base.get_or_insert(b);
+                    let _ =
+                        writeln!(out, "| {scene} | {w}×{h} | {n} | {visible} | {entries} | {threads} | {f:.2} | {b:.2} | {speedup:.2} |");
+                }
             }
         }
     }

@@ -128,6 +128,9 @@ enum Command {
         /// Gaussian counts.
         #[arg(long, value_delimiter = ',', default_values_t = [10_000, 30_000, 50_000, 200_000])]
         counts: Vec<usize>,
+        /// Scenes: `surface` (SLAM-like room) and/or `volume` (dense large splats).
+        #[arg(long, value_delimiter = ',', default_values_t = ["surface".to_string(), "volume".to_string()])]
+        scenes: Vec<String>,
     },
     /// Print the band radiance L(T) (W·m⁻²·sr⁻¹) and dL/dT of blackbody temperatures (K).
     Radiance {
@@ -365,9 +368,12 @@ fn run() -> Result<()> {
             let m: isotherm_slam::GaussianMap<f32> = isotherm_slam::ply::read(&map)?;
             println!("{}", isotherm::bench_raster::map_summary(&m));
         }
-        Command::BenchRasterizer { runs, counts } => {
+        Command::BenchRasterizer { runs, counts, scenes } => {
             anyhow::ensure!(runs >= 1, "--runs must be at least 1");
-            print!("{}", isotherm::bench_raster::rasterizer(&counts, runs));
+            if let Some(bad) = scenes.iter().find(|s| !["surface", "volume"].contains(&s.as_str())) {
+                anyhow::bail!("--scenes: unknown scene {bad:?} (expected surface or volume)");
+            }
+            print!("{}", isotherm::bench_raster::rasterizer(&scenes, &counts, runs));
         }
         Command::Radiance { temperatures_k, band_um } => {
             let band = isotherm_sim::radiometry::BandRadiance::new(&isotherm_sim::radiometry::BandConfig {

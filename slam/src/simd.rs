@@ -75,6 +75,9 @@ pub fn forward_tile(state: &ForwardState<f32>, t: usize, ox: usize, oy: usize, w
             let dy = py as f32 + 0.5 - s.mean2d[1];
             for chunk in c0..=c1 {
                 let vi = (py - oy) * 2 + chunk;
+                if done[vi].all() {
+                    continue;
+                }
                 let live = done[vi] ^ all;
                 let a = alpha8(s, xs[chunk], dy, live);
                 if a.mask.none() {
