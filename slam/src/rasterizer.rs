@@ -219,21 +219,13 @@ fn forward_tile<R: Real>(state: &ForwardState<R>, t: usize, width: usize, height
 
 /// Projects every Gaussian; returns the visible ones with their boxes.
 fn project_all<R: Real>(map: &GaussianMap<R>, cam: &CameraParams<R>) -> (Vec<u32>, Vec<Splat<R>>, Vec<PixelBox>) {
-    let projected: Vec<Option<(Splat<R>, PixelBox)>> = (0..map.len())
+    // filter_map + unzip keep the index order on any number of threads.
+    let (visible, rest): (Vec<u32>, Vec<(Splat<R>, PixelBox)>) = (0..map.len())
         .into_par_iter()
         .with_min_len(512)
-        .map(|i| project(map, i, cam).and_then(|s| pixel_box(&s, cam.size[0], cam.size[1]).map(|b| (s, b))))
-        .collect();
-    let mut visible = Vec::new();
-    let mut splats = Vec::new();
-    let mut boxes = Vec::new();
-    for (i, p) in projected.into_iter().enumerate() {
-        if let Some((s, b)) = p {
-            visible.push(i as u32);
-            splats.push(s);
-            boxes.push(b);
-        }
-    }
+        .filter_map(|i| project(map, i, cam).and_then(|s| pixel_box(&s, cam.size[0], cam.size[1]).map(|b| (i as u32, (s, b)))))
+        .unzip();
+    let (splats, boxes) = rest.into_par_iter().with_min_len(4096).unzip();
     (visible, splats, boxes)
 }
 
