@@ -1,6 +1,6 @@
 //! The f32 tile kernels, eight pixels at a time: the same per-pixel rules as the scalar
 //! kernels in [`crate::rasterizer`] (α threshold, clamp, 1e-4 stop, back-to-front recursion),
-//! with branch-free lane masks instead of per-pixel branches. Measured 3–4× faster than the
+//! with branch-free lane masks instead of per-pixel branches. Measured 2.5× faster than the
 //! scalar f32 kernels on this machine (BENCHMARKS.md); the scalar generic kernels remain the
 //! f64 path that the finite-difference tests check, and the f32 gradients are tested against
 //! them.

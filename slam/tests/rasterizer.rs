@@ -7,6 +7,11 @@ use common::{scene, view, Rng};
 use isotherm_slam::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer};
 use isotherm_slam::{reference, se3, Gaussian, GaussianMap, View};
 
+/// Every backend runs the same tests; a GPU backend is added here.
+fn backends() -> Vec<(&'static str, Box<dyn Rasterizer<f64>>)> {
+    vec![("cpu", Box::new(CpuRasterizer))]
+}
+
 fn assert_close(a: &[f64], b: &[f64], tol: f64, what: &str) {
     for (i, (x, y)) in a.iter().zip(b).enumerate() {
         assert!((x - y).abs() <= tol, "{what}[{i}]: tiled {x} vs reference {y}");
@@ -41,11 +46,13 @@ fn tiled_forward_equals_brute_force() {
             intensity: 1.0,
         });
         let v = view(w, h);
-        let tiled = CpuRasterizer.render(&map, &v);
         let brute = reference::render(&map, &v);
-        assert_close(&tiled.intensity, &brute.intensity, 1e-5, "intensity");
-        assert_close(&tiled.depth, &brute.depth, 1e-5, "depth");
-        assert_close(&tiled.opacity, &brute.opacity, 1e-5, "opacity");
+        for (name, backend) in backends() {
+            let tiled = backend.render(&map, &v);
+            assert_close(&tiled.intensity, &brute.intensity, 1e-5, &format!("{name} intensity"));
+            assert_close(&tiled.depth, &brute.depth, 1e-5, &format!("{name} depth"));
+            assert_close(&tiled.opacity, &brute.opacity, 1e-5, &format!("{name} opacity"));
+        }
         let covered = brute.blended.iter().filter(|b| !b.is_empty()).count();
         assert!(covered > w * h / 3, "the scene should cover the image ({covered} of {} pixels)", w * h);
         // f32 tiles against the f64 reference.
@@ -101,15 +108,22 @@ fn compare(check: &mut Check, what: String, analytic: f64, fd: Option<f64>, floo
 
 #[test]
 fn every_gradient_matches_central_differences() {
+    for (name, backend) in backends() {
+        eprintln!("backend {name}");
+        gradients_match(backend.as_ref());
+    }
+}
+
+fn gradients_match(backend: &dyn Rasterizer<f64>) {
     let mut total = Check { checked: 0, skipped: 0 };
     for (seed, (w, h), n) in [(11u64, (40, 30), 14), (12, (24, 36), 10), (13, (64, 16), 12)] {
         let mut rng = Rng(seed);
         let map = scene(&mut rng, n, (-3.0, -1.3), (0.2, 0.9));
         let v = view(w, h);
         let loss = Loss::new(&mut rng, w * h);
-        let render = CpuRasterizer.render(&map, &v);
+        let render = backend.render(&map, &v);
         let grads = PixelGrads { intensity: &loss.wc, depth: &loss.wd, opacity: &loss.wa };
-        let g = CpuRasterizer.backward(&map, &v, &render, &grads).unwrap();
+        let g = backend.backward(&map, &v, &render, &grads).unwrap();
         let (_, base) = loss.eval(&map, &v);
         // The scale below which a gradient is "zero" for this scene: 1e-4 of the largest one.
         let largest = g.map.means.iter().flatten().chain(g.map.log_scales.iter().flatten()).fold(0.0_f64, |a, &b| a.max(b.abs()));
@@ -175,7 +189,7 @@ fn every_gradient_matches_central_differences() {
             };
             let fd = (value(&renders[0]) - value(&renders[1])) / (2.0 * step);
             let mg = PixelGrads { intensity: &masked.wc, depth: &masked.wd, opacity: &masked.wa };
-            let analytic = CpuRasterizer.backward(&map, &v, &render, &mg).unwrap().pose[k];
+            let analytic = backend.backward(&map, &v, &render, &mg).unwrap().pose[k];
             let pose_floor = 1e-4 * g.pose.iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
             compare(&mut check, format!("pose[{k}] ({w}×{h})"), analytic, Some(fd), pose_floor);
         }
