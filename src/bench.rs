@@ -20,7 +20,8 @@ pub struct BenchResult {
     pub runs_s: Vec<f64>,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// Median of a list (mean of the middle two for an even count).
+pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n % 2 == 1 {

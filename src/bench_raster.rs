@@ -3,6 +3,7 @@
 //! overlapping splats ([`volume_map`], the stress case) — median of several runs, each at 1 thread (the baseline) and at
 //! all cores in the same run; and `isotherm map-info`.
 
+use crate::bench::median;
 use isotherm_sequence::Pose;
 use isotherm_slam::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer};
 use isotherm_slam::{Gaussian, GaussianMap, Intrinsics, View};
@@ -85,16 +86,6 @@ pub fn volume_map(n: usize) -> GaussianMap<f32> {
         });
     }
     map
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 fn time_config(map: &GaussianMap<f32>, view: &View, runs: usize) -> (f64, f64, usize, usize) {

@@ -50,3 +50,25 @@ def read_exr(path):
 @pytest.fixture(scope="session")
 def repo_root():
     return Path(__file__).resolve().parents[2]
+
+
+def batch_scenario(name, duration_s, width, height):
+    """A small office-orbit scenario (no bag) for batch-generation tests."""
+    return f"""
+name = "{name}"
+seed = 1
+duration_s = {duration_s}
+[scene]
+file = "builtin:office"
+[trajectory.orbit]
+center_m = [0.0, 0.0, 0.9]
+radius_m = 2.2
+height_m = 1.5
+period_s = 12.0
+[camera]
+rate_hz = 20.0
+width = {width}
+height = {height}
+[output]
+rosbag = false
+"""

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from junitparser import JUnitXml
 
-from conftest import BIN
+from conftest import BIN, batch_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 SELFTEST = ROOT / "scenarios" / "selftest"
@@ -146,24 +146,7 @@ def test_tau_sweep_has_one_row_per_point_and_seed(tmp_path):
     assert taus == {0.004, 0.008, 0.016}
 
 
-BATCH_SCENARIO = """
-name = "batch"
-seed = 1
-duration_s = 1.5
-[scene]
-file = "builtin:office"
-[trajectory.orbit]
-center_m = [0.0, 0.0, 0.9]
-radius_m = 2.2
-height_m = 1.5
-period_s = 12.0
-[camera]
-rate_hz = 20.0
-width = 96
-height = 80
-[output]
-rosbag = false
-"""
+BATCH_SCENARIO = batch_scenario("batch", 1.5, 96, 80)
 
 
 def tree(root):

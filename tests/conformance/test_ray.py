@@ -12,29 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from conftest import BIN
+from conftest import BIN, batch_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 VENV_BIN = Path(sys.executable).parent
 
-SCENARIO = """
-name = "raybatch"
-seed = 1
-duration_s = 0.3
-[scene]
-file = "builtin:office"
-[trajectory.orbit]
-center_m = [0.0, 0.0, 0.9]
-radius_m = 2.2
-height_m = 1.5
-period_s = 12.0
-[camera]
-rate_hz = 20.0
-width = 64
-height = 48
-[output]
-rosbag = false
-"""
+SCENARIO = batch_scenario("raybatch", 0.3, 64, 48)
 
 
 def free_port():
