@@ -97,6 +97,50 @@ pub fn sweep(title: &str, x_label: &str, y_label: &str, points: &[(f64, f64, f64
     svg
 }
 
+/// The spread of one metric over seeds (rpg_trajectory_evaluation-style): a box from the
+/// first to the third quartile with the median, whiskers to min and max, and every seed as a
+/// dot.
+pub fn seed_spread(title: &str, y_label: &str, values: &[f64]) -> String {
+    let mut svg = String::new();
+    let mut sorted: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    sorted.sort_by(f64::total_cmp);
+    if sorted.is_empty() {
+        return svg_fallback(title);
+    }
+    let quantile = |q: f64| {
+        let pos = q * (sorted.len() - 1) as f64;
+        let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+        sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+    };
+    let (q1, median, q3) = (quantile(0.25), quantile(0.5), quantile(0.75));
+    let (min, max) = (sorted[0], sorted[sorted.len() - 1]);
+    {
+        let root = SVGBackend::with_string(&mut svg, (240, 340)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let (y0, y1) = range([min, max, 0.0].into_iter(), 0.1);
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 14))
+            .margin(8)
+            .y_label_area_size(56)
+            .x_label_area_size(10)
+            .build_cartesian_2d(-1.0..1.0, y0..y1)
+        else {
+            return svg_fallback(title);
+        };
+        let _ = chart.configure_mesh().disable_x_mesh().disable_x_axis().y_desc(y_label).light_line_style(RGBColor(235, 235, 235)).draw();
+        let _ = chart.draw_series(std::iter::once(Rectangle::new([(-0.35, q1), (0.35, q3)], ACCENT.mix(0.25).filled())));
+        let _ = chart.draw_series(std::iter::once(Rectangle::new([(-0.35, q1), (0.35, q3)], ACCENT.stroke_width(2))));
+        let line = |a: (f64, f64), b: (f64, f64)| PathElement::new(vec![a, b], ACCENT.stroke_width(2));
+        let _ = chart.draw_series([line((-0.35, median), (0.35, median)), line((0.0, q3), (0.0, max)), line((0.0, q1), (0.0, min))]);
+        let n = values.len().max(1) as f64;
+        let _ = chart.draw_series(
+            values.iter().enumerate().map(|(i, &v)| Circle::new((-0.25 + 0.5 * (i as f64 + 0.5) / n, v), 3, ESTIMATE.filled())),
+        );
+        let _ = root.present();
+    }
+    svg
+}
+
 fn svg_fallback(title: &str) -> String {
     format!("<svg xmlns='http://www.w3.org/2000/svg' width='460' height='60'><text x='10' y='30'>{title}: no data</text></svg>")
 }

@@ -170,6 +170,16 @@ fn scenario_section(out: &Path, r: &ScenarioResult, index: usize) -> String {
         );
         let _ = write!(html, "<div class='plots'>{top}{ate}{rpe}</div>");
     }
+    let per_seed = |metric: &str| -> Vec<f64> { r.trials.iter().filter_map(|t| t.score.as_ref().and_then(|s| s.metric(metric))).collect() };
+    let (ate, rpe) = (per_seed("ate_rmse_m"), per_seed("rpe_trans_pct"));
+    if ate.len() > 1 {
+        let _ = write!(
+            html,
+            "<div class='plots'>{}{}</div>",
+            plots::seed_spread(&format!("ATE over {} seeds", ate.len()), "ATE RMSE [m]", &ate),
+            plots::seed_spread(&format!("RPE over {} seeds", rpe.len()), "RPE [%]", &rpe)
+        );
+    }
     if let Some(dir) = r.trials.iter().find_map(|t| t.sequence.as_ref()) {
         html.push_str(&thumbnails(dir));
     }

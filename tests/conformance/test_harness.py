@@ -138,6 +138,14 @@ def test_tau_sweep_has_one_row_per_point_and_seed(tmp_path):
     assert all(r["status"] == "ok" and float(r["ate_rmse_m"]) > 0.005 for r in rows)
     page = (out / "sweep.html").read_text()
     assert page.count("<svg") >= 3
+    # Multi-trial statistics and the per-seed spread plots of each point.
+    summary = json.loads((out / "summary.json").read_text())
+    for point in summary["scenarios"]:
+        stats = point["metrics"]["ate_rmse_m"]
+        values = [t["score"]["ate"]["translation_m"]["rmse"] for t in point["trials"]]
+        assert stats["count"] == 2 and stats["mean"] == pytest.approx(np.mean(values), rel=1e-12)
+        assert stats["std"] == pytest.approx(np.std(values), rel=1e-9) and stats["max"] == max(values)
+    assert (out / "report.html").read_text().count("ATE over 2 seeds") == 3
     # The manifests record the swept τ.
     taus = set()
     for d in (tmp_path / "cache").iterdir():
