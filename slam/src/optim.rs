@@ -95,7 +95,27 @@ impl MapAdam {
         Self { rates, ..Default::default() }
     }
 
-    /// Forgets the moments (after densification or pruning changed the map's size).
+    /// Keeps the moments of the Gaussians where `keep[i]` (call with the same mask as
+    /// [`GaussianMap::retain`]). Gaussians appended later start from zero moments, as 3DGS does
+    /// when it densifies.
+    pub fn retain(&mut self, keep: &[bool]) {
+        for (moments, width) in self.moments.iter_mut().zip([3usize, 3, 4, 1, 1]) {
+            for buffer in [&mut moments.m, &mut moments.v] {
+                if buffer.len() < keep.len() * width {
+                    continue;
+                }
+                let mut kept = Vec::with_capacity(buffer.len());
+                for (chunk, &k) in buffer.chunks_exact(width).zip(keep) {
+                    if k {
+                        kept.extend_from_slice(chunk);
+                    }
+                }
+                *buffer = kept;
+            }
+        }
+    }
+
+    /// Forgets the moments and the step count.
     pub fn reset(&mut self) {
         self.moments = Default::default();
         self.step = 0;
@@ -224,6 +244,39 @@ mod tests {
                 assert!((fd - grad[i][k]).abs() < 1e-7 * fd.abs().max(1e-3), "{i} {k}: {fd} vs {}", grad[i][k]);
             }
         }
+    }
+
+    #[test]
+    fn pruning_keeps_the_moments_of_the_survivors() {
+        let mut map = GaussianMap::<f64>::new();
+        for i in 0..3 {
+            let f = i as f64;
+            map.push(Gaussian {
+                mean: [f, -f, 2.0 * f],
+                log_scale: [0.0; 3],
+                rotation: [1.0, 0.0, 0.0, 0.0],
+                opacity_logit: f,
+                intensity: f,
+            });
+        }
+        let rates = LearningRates { means: 0.1, log_scales: 0.0, rotations: 0.0, opacity_logits: 0.1, intensities: 0.1 };
+        let (mut pruned, mut full) = (MapAdam::new(rates), MapAdam::new(rates));
+        let (mut a, mut b) = (map.clone(), map.clone());
+        for _ in 0..5 {
+            let (ga, gb) = (a.clone(), b.clone());
+            pruned.step(&mut a, &ga);
+            full.step(&mut b, &gb);
+        }
+        let keep = [true, false, true];
+        a.retain(&keep);
+        pruned.retain(&keep);
+        for _ in 0..5 {
+            let (ga, gb) = (a.clone(), b.clone());
+            pruned.step(&mut a, &ga);
+            full.step(&mut b, &gb);
+        }
+        b.retain(&keep);
+        assert_eq!(a, b, "the survivors follow the same path as without pruning");
     }
 
     #[test]
