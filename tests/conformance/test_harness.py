@@ -171,13 +171,15 @@ def test_killed_batch_resumes_to_identical_outputs(tmp_path):
     subprocess.run([*args, "--out", reference], check=True, capture_output=True)
     proc = subprocess.Popen([*args, "--out", resumed], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
-    while not (resumed / "batch-5" / "manifest.toml").exists():
-        assert time.time() < deadline and proc.poll() is None, "first sequence never appeared"
-        time.sleep(0.02)
-    time.sleep(0.3)  # into the second sequence
+    # Kill as soon as the second sequence is being assembled (its hidden staging folder exists).
+    while not list(resumed.glob(".batch-6.partial-*")):
+        assert time.time() < deadline and proc.poll() is None, "the second sequence never started"
+        time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert not (resumed / "batch-7").exists(), "the kill came too late to test resumption"
+    assert (resumed / "batch-5" / "manifest.toml").exists()
+    assert not (resumed / "batch-6").exists() and not (resumed / "batch-7").exists(), "the kill came too late to test resumption"
+    assert list(resumed.glob(".batch-6.partial-*")), "the killed run should leave its staging folder behind"
     first = (resumed / "batch-5" / "manifest.toml").stat().st_mtime_ns
     out = subprocess.run([*args, "--out", resumed], check=True, capture_output=True, text=True).stdout
     assert "already complete" in out and out.startswith(str(resumed)) and ", 1 already complete" in out
