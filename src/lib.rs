@@ -1,7 +1,7 @@
 //! # isotherm
 //!
 //! The front end of the isotherm toolkit: the evaluation harness ([`evaluation`]: scoring
-//! against exact ground truth) and the simulator benchmark ([`bench`]). The CLI in
+//! against exact ground truth) and the simulator benchmark ([`bench`](mod@bench)). The CLI in
 //! `main.rs` wraps them.
 
 pub mod bench;

@@ -18,6 +18,7 @@ fi
 echo "== cargo fmt";    cargo fmt --all -- --check
 echo "== cargo clippy"; cargo clippy --workspace --all-targets -- -D warnings
 echo "== crate graph";  tests/check_crate_graph.sh
+echo "== cargo doc";    RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --workspace --quiet
 echo "== cargo test";   cargo test --workspace
 echo "== release build for conformance"; cargo build --release
 echo "== conformance (Python oracles)"

@@ -238,7 +238,7 @@ impl BagWriter {
         self.write(topic, MessageType::CameraInfo, timestamp_ns, &w.finish(), false)
     }
 
-    /// Writes a `sensor_msgs/Imu` (orientation unknown: covariance[0] = -1, per REP 145).
+    /// Writes a `sensor_msgs/Imu` (orientation unknown: `orientation_covariance[0] = -1`, per REP 145).
     pub fn write_imu(&mut self, topic: &str, frame_id: &str, sample: &ImuSample) -> Result<()> {
         let mut w = CdrWriter::new();
         let mut orientation_cov = [0.0; 9];

@@ -5,7 +5,7 @@
 //!
 //! The core is a differentiable rasterizer of single-channel (thermal) Gaussians with
 //! camera-pose gradients ([`rasterizer`]), verified against a brute-force renderer
-//! ([`reference`]) and finite differences, plus the optimiser ([`optim`]) and 3DGS PLY maps
+//! ([`reference`](mod@reference)) and finite differences, plus the optimiser ([`optim`]) and 3DGS PLY maps
 //! ([`ply`]).
 
 // Small fixed-size matrix algebra (2×2, 3×3, 2×3) reads best with explicit indices.

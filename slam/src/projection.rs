@@ -14,7 +14,7 @@
 //!
 //! Backward: the chain rule through each step above; the pose gradient is with respect to a
 //! left perturbation camera_from_world ← exp(δ)·camera_from_world, δ = (ρ, θ) (MonoGS):
-//!   ∂p_c/∂ρ = I, ∂p_c/∂θ = −[p_c]×, and W ← exp([θ]×) W in the Jacobian term.
+//!   ∂p_c/∂ρ = I, ∂p_c/∂θ = −\[p_c\]×, and W ← exp(\[θ\]×) W in the Jacobian term.
 
 use crate::camera::{View, NEAR_M};
 use crate::gaussians::{sigmoid, GaussianMap};

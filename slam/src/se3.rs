@@ -1,5 +1,5 @@
-//! SE(3) exponential for pose updates: exp(ρ, θ) = (exp([θ]×), V(θ)·ρ) with
-//! V = I + (1 − cos φ)/φ²·[θ]× + (φ − sin φ)/φ³·[θ]×², φ = |θ| (Barfoot, "State Estimation for
+//! SE(3) exponential for pose updates: exp(ρ, θ) = (exp(\[θ\]×), V(θ)·ρ) with
+//! V = I + (1 − cos φ)/φ²·\[θ\]× + (φ − sin φ)/φ³·\[θ\]×², φ = |θ| (Barfoot, "State Estimation for
 //! Robotics", Eq. 7.86). The rasterizer's pose gradient is with respect to this tangent,
 //! applied on the left of camera_from_world.
 
