@@ -103,36 +103,13 @@ pub fn alpha_at<R: Real>(s: &Splat<R>, px: usize, py: usize) -> Option<(R, R, R,
     if power > R::zero() || power < s.power_min {
         return None;
     }
-    let gauss = power.exp_splat();
+    let gauss = power.exp();
     let raw = s.opacity * gauss;
     if raw < R::of(ALPHA_MIN) {
         return None;
     }
     let max = R::of(ALPHA_MAX);
     Some(if raw > max { (max, gauss, dx, dy, true) } else { (raw, gauss, dx, dy, false) })
-}
-
-/// The columns of row `py` inside the splat's α ≥ 1/255 ellipse (widened by a pixel, so
-/// rounding never drops one; [`alpha_at`] decides), clipped to `[x0, x1]`.
-#[inline(always)]
-pub fn row_span<R: Real>(s: &Splat<R>, py: usize, x0: usize, x1: usize) -> Option<(usize, usize)> {
-    // a·dx² + 2b·dy·dx + c·dy² ≤ K, K = −2·power_min.
-    let [a, b, c] = s.conic;
-    let dy = R::of(py as f64 + 0.5) - s.mean2d[1];
-    let k = -R::of(2.0) * s.power_min;
-    let disc = b * b * dy * dy - a * (c * dy * dy - k);
-    if !(disc >= R::zero()) || !(a > R::zero()) {
-        return None;
-    }
-    let root = disc.sqrt();
-    let centre = s.mean2d[0] - b * dy / a - R::of(0.5);
-    // Truncating casts plus the one-pixel widening stand in for floor/ceil (libm calls on
-    // baseline x86-64); the span only has to contain the ellipse's pixels.
-    let lo = (centre - root / a).f64() - 2.0;
-    let hi = (centre + root / a).f64() + 2.0;
-    let lo = if lo > x0 as f64 { lo as usize } else { x0 };
-    let hi = if hi < x1 as f64 { hi as usize } else { x1 };
-    (lo <= hi).then_some((lo, hi))
 }
 
 fn tile_origin(tiles: &TileLists, t: usize) -> (usize, usize) {
@@ -190,8 +167,7 @@ fn forward_tile<R: Real>(state: &ForwardState<R>, t: usize, width: usize, height
         let (x0, x1) = ((b.x0 as usize).max(ox), (b.x1 as usize).min(ox + tw - 1));
         let (y0, y1) = ((b.y0 as usize).max(oy), (b.y1 as usize).min(oy + th - 1));
         for py in y0..=y1 {
-            let Some((xa, xb)) = row_span(s, py, x0, x1) else { continue };
-            for px in xa..=xb {
+            for px in x0..=x1 {
                 let i = (py - oy) * TILE + (px - ox);
                 if done[i] {
                     continue;
@@ -367,8 +343,7 @@ fn backward_tile<R: Real>(render: &Render<R>, grads: &PixelGrads<R>, t: usize) -
         let (y0, y1) = ((b.y0 as usize).max(oy), (b.y1 as usize).min(oy + th - 1));
         let acc = &mut local[k];
         for py in y0..=y1 {
-            let Some((xa, xb)) = row_span(s, py, x0, x1) else { continue };
-            for px in xa..=xb {
+            for px in x0..=x1 {
                 let i = (py - oy) * TILE + (px - ox);
                 if k as u32 >= n_c[i] {
                     continue;

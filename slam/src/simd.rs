@@ -64,7 +64,8 @@ pub(crate) trait Lane8: Copy {
     fn ones_mask() -> Self {
         Self::splat(f32::from_bits(u32::MAX))
     }
-    /// e^x for x ≤ 0 (clamped at −87): x = n·ln2 + r, e^r by a degree-6 Taylor polynomial.
+    /// e^x for x ≤ 0 (clamped at −87): x = n·ln2 + r, e^r by a degree-6 Taylor polynomial,
+    /// 2^n through the exponent bits (|relative error| < 3e-7, tested below).
     #[inline(always)]
     fn exp_neg(self) -> Self {
         let x = self.max(Self::splat(-87.0));

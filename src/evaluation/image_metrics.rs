@@ -35,35 +35,25 @@ fn gaussian_window() -> [f64; WINDOW] {
     w
 }
 
-/// Separable "same" convolution with zero padding.
+/// One "same", zero-padded pass of the window along lines of `len` samples `step` apart;
+/// `lines` lines start `line_step` apart.
+fn blur_pass(src: &[f64], dst: &mut [f64], len: usize, step: usize, lines: usize, line_step: usize, w: &[f64; WINDOW]) {
+    let r = WINDOW / 2;
+    for line in 0..lines {
+        let base = line * line_step;
+        for i in 0..len {
+            let (lo, hi) = (i.saturating_sub(r), (i + r).min(len - 1));
+            dst[base + i * step] = (lo..=hi).map(|j| w[j + r - i] * src[base + j * step]).sum();
+        }
+    }
+}
+
+/// Separable "same" convolution with zero padding: rows, then columns.
 fn blur(image: &[f64], width: usize, height: usize, w: &[f64; WINDOW]) -> Vec<f64> {
-    let r = (WINDOW / 2) as isize;
     let mut rows = vec![0.0; image.len()];
-    for y in 0..height {
-        for x in 0..width {
-            let mut acc = 0.0;
-            for (k, wk) in w.iter().enumerate() {
-                let xx = x as isize + k as isize - r;
-                if xx >= 0 && (xx as usize) < width {
-                    acc += wk * image[y * width + xx as usize];
-                }
-            }
-            rows[y * width + x] = acc;
-        }
-    }
+    blur_pass(image, &mut rows, width, 1, height, width, w);
     let mut out = vec![0.0; image.len()];
-    for y in 0..height {
-        for x in 0..width {
-            let mut acc = 0.0;
-            for (k, wk) in w.iter().enumerate() {
-                let yy = y as isize + k as isize - r;
-                if yy >= 0 && (yy as usize) < height {
-                    acc += wk * rows[yy as usize * width + x];
-                }
-            }
-            out[y * width + x] = acc;
-        }
-    }
+    blur_pass(&rows, &mut out, height, width, width, 1, w);
     out
 }
 

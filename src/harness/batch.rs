@@ -48,8 +48,7 @@ pub struct BatchSummary {
 
 /// The folder name of a seed.
 pub fn sequence_name(scenario_name: &str, seed: u64) -> String {
-    let name: String = scenario_name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
-    format!("{name}-{seed}")
+    format!("{}-{seed}", super::file_safe(scenario_name, "-_"))
 }
 
 /// The seeds of a shard.

@@ -46,8 +46,7 @@ pub fn key(loaded: &LoadedScenario, seed: u64) -> String {
     }
     let digest = hasher.finalize();
     let hex: String = digest.iter().take(8).map(|b| format!("{b:02x}")).collect();
-    let name: String = s.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
-    format!("{name}-{seed}-{hex}")
+    format!("{}-{seed}-{hex}", super::file_safe(&s.name, "-_"))
 }
 
 /// A cache folder shared by the jobs of one run.

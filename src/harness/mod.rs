@@ -14,3 +14,9 @@ pub mod scenario;
 pub mod sweep;
 pub mod system;
 pub mod trial;
+
+/// `name` with every character outside ASCII letters, digits and `keep` replaced by `_`
+/// (for folder names built from scenario names).
+pub fn file_safe(name: &str, keep: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || keep.contains(c) { c } else { '_' }).collect()
+}

@@ -29,6 +29,28 @@ fn range(points: impl Iterator<Item = f64>, pad_fraction: f64) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+type Chart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// Titled axes with labels and a light grid over `x` × `y`.
+fn axes<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+    labels: (&str, &str),
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> Option<Chart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(32)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x, y)
+        .ok()?;
+    let _ = chart.configure_mesh().x_desc(labels.0).y_desc(labels.1).light_line_style(RGBColor(235, 235, 235)).draw();
+    Some(chart)
+}
+
 /// Line plot of several series; `equal_axes` keeps metres square (top views).
 pub fn lines(title: &str, x_label: &str, y_label: &str, series: &[Series], equal_axes: bool) -> String {
     let mut svg = String::new();
@@ -39,7 +61,7 @@ pub fn lines(title: &str, x_label: &str, y_label: &str, series: &[Series], equal
         let (mut x0, mut x1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)), 0.05);
         let (mut y0, mut y1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)), 0.08);
         if !equal_axes {
-            y0 = y0.min(0.0).max(if y0 < 0.0 { y0 } else { 0.0 });
+            y0 = y0.min(0.0);
         } else {
             let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
             let half = ((x1 - x0) / 2.0).max((y1 - y0) / 2.0 * (w as f64 - 60.0) / (h as f64 - 60.0));
@@ -47,16 +69,7 @@ pub fn lines(title: &str, x_label: &str, y_label: &str, series: &[Series], equal
             let half_y = half * (h as f64 - 60.0) / (w as f64 - 60.0);
             (y0, y1) = (cy - half_y, cy + half_y);
         }
-        let Ok(mut chart) = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 16))
-            .margin(8)
-            .x_label_area_size(32)
-            .y_label_area_size(52)
-            .build_cartesian_2d(x0..x1, y0..y1)
-        else {
-            return svg_fallback(title);
-        };
-        let _ = chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(RGBColor(235, 235, 235)).draw();
+        let Some(mut chart) = axes(&root, title, (x_label, y_label), x0..x1, y0..y1) else { return svg_fallback(title) };
         for s in series {
             let color = s.color;
             if let Ok(drawn) = chart.draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2))) {
@@ -77,16 +90,7 @@ pub fn sweep(title: &str, x_label: &str, y_label: &str, points: &[(f64, f64, f64
         let _ = root.fill(&WHITE);
         let (x0, x1) = range(points.iter().map(|p| p.0).chain(failures.iter().copied()), 0.08);
         let (y0, y1) = range(points.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]).chain([0.0]), 0.1);
-        let Ok(mut chart) = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 16))
-            .margin(8)
-            .x_label_area_size(32)
-            .y_label_area_size(56)
-            .build_cartesian_2d(x0..x1, y0..y1)
-        else {
-            return svg_fallback(title);
-        };
-        let _ = chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(RGBColor(235, 235, 235)).draw();
+        let Some(mut chart) = axes(&root, title, (x_label, y_label), x0..x1, y0..y1) else { return svg_fallback(title) };
         let _ = chart.draw_series(LineSeries::new(points.iter().map(|p| (p.0, p.1)), ACCENT.stroke_width(2)));
         let _ = chart.draw_series(points.iter().map(|&(x, m, s)| ErrorBar::new_vertical(x, m - s, m, m + s, ACCENT.stroke_width(2), 8)));
         let _ = chart.draw_series(points.iter().map(|&(x, m, _)| Circle::new((x, m), 4, ACCENT.filled())));

@@ -98,16 +98,12 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-fn safe_name(name: &str) -> String {
-    name.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.=".contains(c) { c } else { '_' }).collect()
-}
-
 /// Runs jobs × seeds and judges them. Results are in job order; a sharded run only runs and
 /// stores its trials and returns no results (a later `resume` run over all shards judges them).
 pub fn execute(jobs: &[Job], options: &RunOptions) -> Result<Vec<ScenarioResult>> {
     let mut names = std::collections::HashSet::new();
     for job in jobs {
-        if !names.insert(safe_name(&job.name)) {
+        if !names.insert(super::file_safe(&job.name, "-_.=")) {
             return Err(HarnessError::Other(format!("two scenarios are named {:?}; names must be unique in a run", job.name)));
         }
     }
@@ -118,7 +114,7 @@ pub fn execute(jobs: &[Job], options: &RunOptions) -> Result<Vec<ScenarioResult>
         let base_seed = job.scenario.loaded.scenario.seed;
         for k in 0..options.seeds.max(1) as u64 {
             let seed = base_seed.wrapping_add(k);
-            let dir = PathBuf::from("trials").join(safe_name(&job.name)).join(format!("seed-{seed}"));
+            let dir = PathBuf::from("trials").join(super::file_safe(&job.name, "-_.=")).join(format!("seed-{seed}"));
             specs.push((j, TrialSpec { scenario: &job.scenario, name: job.name.clone(), seed, out: &options.out, dir }));
         }
     }

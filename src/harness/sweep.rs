@@ -11,7 +11,6 @@ use crate::error::{HarnessError, Result};
 use crate::evaluation::METRICS;
 use isotherm_sim::scenario::LoadedScenario;
 use std::fmt::Write as _;
-use std::path::Path;
 
 /// Parses `key=v1,v2,...`; each value is read as TOML (numbers, booleans, quoted strings) or else as a bare string.
 pub fn parse_set(text: &str) -> Result<(String, Vec<toml::Value>)> {
@@ -191,9 +190,4 @@ pub fn axes(base: &HarnessScenario, sets: &[String]) -> Result<Vec<(String, Vec<
         return Ok(base.sweep.clone());
     }
     sets.iter().map(|s| parse_set(s)).collect()
-}
-
-/// Whether `path` holds a sweep's outputs.
-pub fn outputs_exist(path: &Path) -> bool {
-    path.join("sweep.csv").is_file()
 }
