@@ -9,4 +9,5 @@ pub mod bench_raster;
 pub mod error;
 pub mod evaluation;
 pub mod harness;
+pub mod image_ops;
 pub mod scoring;

@@ -14,8 +14,11 @@
 pub mod camera;
 pub mod error;
 pub mod gaussians;
+pub mod ge_klt;
+pub mod imgproc;
 pub mod optim;
 pub mod ply;
+pub mod preprocess;
 pub mod projection;
 pub mod rasterizer;
 pub mod real;

@@ -1,0 +1,313 @@
+//! GE-KLT edge correspondences (PI-EAT-SLAM §IV.B, Eqs. 6–11).
+//!
+//! Canny edge points p_rend of the rendered image are tracked into the observed image with
+//! pyramidal KLT (p_track), kept if ‖p_track − p_rend‖ < τ_dist (Eq. 6), matched to the
+//! nearest observed Canny edge point p_gt (an exact Euclidean nearest-edge map, Felzenszwalb
+//! & Huttenlocher 2012), and kept if ‖p_gt − p_track‖ < τ_dist (Eq. 8) and the Sobel normals
+//! (Eq. 7) at p_track and p_gt differ by θ < τ_angle (Eq. 9). Each match carries the residual
+//! r = ‖p_gt − p_rend‖·arccos(n(p_rend)·n(p_gt)) (Eq. 10); the loss is mean r² over inliers
+//! (Eq. 11). The pose optimisation that uses these matches lives in [`crate::tracking`].
+
+use crate::imgproc::canny::{canny_from_sobel, gradient_normals, sobel, CannyParams};
+use crate::imgproc::klt::{track, KltParams, Pyramid};
+use crate::imgproc::{Gray8, Image};
+
+/// GE-KLT parameters (the paper's thresholds by default).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GeKltParams {
+    /// τ_dist of Eqs. 6 and 8, px.
+    pub tau_dist_px: f32,
+    /// τ_angle of Eq. 9, degrees.
+    pub tau_angle_deg: f32,
+    /// Canny thresholds for both images.
+    pub canny: CannyParams,
+    /// KLT parameters.
+    pub klt: KltParams,
+    /// At most this many rendered edge points are tracked (evenly subsampled).
+    pub max_points: usize,
+}
+
+impl Default for GeKltParams {
+    fn default() -> Self {
+        Self { tau_dist_px: 25.0, tau_angle_deg: 45.0, canny: CannyParams::default(), klt: KltParams::default(), max_points: 1500 }
+    }
+}
+
+/// One image's edge features: Canny edges, unit normals, the nearest-edge map.
+#[derive(Debug, Clone)]
+pub struct EdgeImage {
+    /// The 8-bit image.
+    pub image: Gray8,
+    /// Canny edge pixels (x, y).
+    pub edges: Vec<[usize; 2]>,
+    /// Unit Sobel gradient per pixel (Eq. 7).
+    pub normals: Image<[f32; 2]>,
+    /// KLT pyramid.
+    pub pyramid: Pyramid,
+}
+
+impl EdgeImage {
+    /// Extracts the features of `image`.
+    pub fn new(image: Gray8, params: &GeKltParams) -> Self {
+        let s = sobel(&image);
+        let edge_map = canny_from_sobel(&s, &params.canny);
+        let edges = crate::imgproc::canny::edge_points(&edge_map);
+        let pyramid = Pyramid::new(&image, params.klt.max_level);
+        Self { image, edges, normals: gradient_normals(&s), pyramid }
+    }
+}
+
+/// The exact nearest edge pixel of every pixel: index into the edge list, or `u32::MAX`.
+#[derive(Debug, Clone)]
+pub struct NearestEdge {
+    width: usize,
+    nearest: Vec<u32>,
+}
+
+/// 1-D lower envelope of parabolas (Felzenszwalb & Huttenlocher): for each x the argmin over
+/// q of (x − q)² + f(q), with f = ∞ where `f[q]` is None.
+fn envelope_1d(f: &[Option<(f64, u32)>], out: &mut [Option<(f64, u32)>]) {
+    let n = f.len();
+    let mut v: Vec<usize> = Vec::with_capacity(n);
+    let mut z: Vec<f64> = Vec::with_capacity(n + 1);
+    for q in 0..n {
+        let Some((fq, _)) = f[q] else { continue };
+        loop {
+            let Some(&p) = v.last() else {
+                v.push(q);
+                z.clear();
+                z.push(f64::NEG_INFINITY);
+                break;
+            };
+            let fp = f[p].map_or(f64::INFINITY, |(d, _)| d);
+            let s = ((fq + (q * q) as f64) - (fp + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
+            if s <= z[z.len() - 1] {
+                v.pop();
+                z.pop();
+                continue;
+            }
+            v.push(q);
+            z.push(s);
+            break;
+        }
+    }
+    if v.is_empty() {
+        out.iter_mut().for_each(|o| *o = None);
+        return;
+    }
+    let mut k = 0;
+    for (x, o) in out.iter_mut().enumerate() {
+        while k + 1 < v.len() && z[k + 1] < x as f64 {
+            k += 1;
+        }
+        let q = v[k];
+        let (fq, id) = f[q].unwrap_or((f64::INFINITY, u32::MAX));
+        *o = Some(((x as f64 - q as f64).powi(2) + fq, id));
+    }
+}
+
+impl NearestEdge {
+    /// The nearest-edge map of `edges` on a `width × height` grid.
+    pub fn new(width: usize, height: usize, edges: &[[usize; 2]]) -> Self {
+        let mut grid: Vec<Option<(f64, u32)>> = vec![None; width * height];
+        for (i, &[x, y]) in edges.iter().enumerate() {
+            grid[y * width + x] = Some((0.0, i as u32));
+        }
+        // Columns, then rows.
+        let mut column = vec![None; height];
+        let mut out = vec![None; height];
+        for x in 0..width {
+            for y in 0..height {
+                column[y] = grid[y * width + x];
+            }
+            envelope_1d(&column, &mut out);
+            for y in 0..height {
+                grid[y * width + x] = out[y];
+            }
+        }
+        let mut row_out = vec![None; width];
+        for y in 0..height {
+            envelope_1d(&grid[y * width..(y + 1) * width], &mut row_out);
+            grid[y * width..(y + 1) * width].copy_from_slice(&row_out);
+        }
+        Self { width, nearest: grid.into_iter().map(|g| g.map_or(u32::MAX, |(_, id)| id)).collect() }
+    }
+
+    /// Index of the edge nearest to pixel (x, y).
+    pub fn at(&self, x: usize, y: usize) -> Option<usize> {
+        let id = self.nearest[y * self.width + x];
+        (id != u32::MAX).then_some(id as usize)
+    }
+}
+
+/// An accepted correspondence.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeMatch {
+    /// Rendered edge point, px.
+    pub rendered: [f32; 2],
+    /// Its KLT track in the observed image, px.
+    pub tracked: [f32; 2],
+    /// The matched observed edge point, px.
+    pub observed: [f32; 2],
+    /// Unit normal of the observed edge (Eq. 7).
+    pub observed_normal: [f32; 2],
+    /// Angle between the rendered and observed normals, rad (Eq. 10's factor).
+    pub theta_rad: f32,
+}
+
+impl EdgeMatch {
+    /// Eq. 10: r = ‖p_gt − p_rend‖·θ.
+    pub fn residual(&self) -> f32 {
+        distance(self.observed, self.rendered) * self.theta_rad
+    }
+}
+
+fn distance(a: [f32; 2], b: [f32; 2]) -> f32 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}
+
+/// Angle between two unit vectors, rad (NaN-free).
+pub fn angle_between(a: [f32; 2], b: [f32; 2]) -> f32 {
+    (a[0] * b[0] + a[1] * b[1]).clamp(-1.0, 1.0).acos()
+}
+
+/// Eq. 11: mean of r² over the matches (0 for none).
+pub fn ge_klt_loss(matches: &[EdgeMatch]) -> f64 {
+    if matches.is_empty() {
+        return 0.0;
+    }
+    matches.iter().map(|m| f64::from(m.residual()).powi(2)).sum::<f64>() / matches.len() as f64
+}
+
+/// Counts of the rejection stages, for diagnostics.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct MatchStats {
+    /// Rendered edge points tracked.
+    pub candidates: usize,
+    /// Lost by KLT or rejected by Eq. 6.
+    pub rejected_track: usize,
+    /// Rejected by Eq. 8.
+    pub rejected_distance: usize,
+    /// Rejected by Eq. 9.
+    pub rejected_angle: usize,
+}
+
+/// Matches the rendered image's edges to the observed image's (Eqs. 6–9).
+pub fn match_edges(
+    rendered: &EdgeImage,
+    observed: &EdgeImage,
+    nearest: &NearestEdge,
+    params: &GeKltParams,
+) -> (Vec<EdgeMatch>, MatchStats) {
+    let stride = rendered.edges.len().div_ceil(params.max_points.max(1)).max(1);
+    let points: Vec<[f32; 2]> = rendered.edges.iter().step_by(stride).map(|&[x, y]| [x as f32, y as f32]).collect();
+    let mut stats = MatchStats { candidates: points.len(), ..Default::default() };
+    let tracks = track(&rendered.pyramid, &observed.pyramid, &points, &params.klt);
+    let tau_angle = params.tau_angle_deg.to_radians();
+    let (w, h) = (observed.image.width, observed.image.height);
+    let mut matches = Vec::new();
+    for (&p, t) in points.iter().zip(&tracks) {
+        let Some(t) = *t else {
+            stats.rejected_track += 1;
+            continue;
+        };
+        if distance(t, p) >= params.tau_dist_px || !(t[0] >= 0.0 && t[1] >= 0.0 && t[0] < w as f32 - 0.5 && t[1] < h as f32 - 0.5) {
+            stats.rejected_track += 1;
+            continue;
+        }
+        let (tx, ty) = (t[0].round() as usize, t[1].round() as usize);
+        let Some(k) = nearest.at(tx, ty) else {
+            stats.rejected_distance += 1;
+            continue;
+        };
+        let [gx, gy] = observed.edges[k];
+        let g = [gx as f32, gy as f32];
+        if distance(g, t) >= params.tau_dist_px {
+            stats.rejected_distance += 1;
+            continue;
+        }
+        let n_gt = observed.normals.at(gx, gy);
+        let n_track = observed.normals.at(tx, ty);
+        if angle_between(n_track, n_gt) >= tau_angle {
+            stats.rejected_angle += 1;
+            continue;
+        }
+        let n_rend = rendered.normals.at(p[0] as usize, p[1] as usize);
+        matches.push(EdgeMatch { rendered: p, tracked: t, observed: g, observed_normal: n_gt, theta_rad: angle_between(n_rend, n_gt) });
+    }
+    (matches, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eq10_and_eq11_by_hand() {
+        // ‖(3, 4)‖ = 5 px, normals 60° apart: r = 5·π/3 = 5.235988; two such matches and one
+        // with aligned normals give L = (2·27.415568 + 0)/3 = 18.277045.
+        let m = EdgeMatch {
+            rendered: [10.0, 10.0],
+            tracked: [12.0, 13.0],
+            observed: [13.0, 14.0],
+            observed_normal: [1.0, 0.0],
+            theta_rad: angle_between([1.0, 0.0], [0.5, 0.75f32.sqrt()]),
+        };
+        assert!((m.residual() - 5.235_988).abs() < 1e-5);
+        let aligned = EdgeMatch { theta_rad: angle_between([0.0, 1.0], [0.0, 1.0]), ..m };
+        assert_eq!(aligned.residual(), 0.0);
+        assert!((ge_klt_loss(&[m, m, aligned]) - 18.277_045).abs() < 1e-4);
+        assert_eq!(ge_klt_loss(&[]), 0.0);
+    }
+
+    #[test]
+    fn nearest_edge_map_is_exact() {
+        let edges = vec![[2, 3], [17, 1], [9, 12], [0, 14]];
+        let map = NearestEdge::new(20, 15, &edges);
+        for y in 0..15 {
+            for x in 0..20 {
+                let d = |e: &[usize; 2]| (x as f64 - e[0] as f64).powi(2) + (y as f64 - e[1] as f64).powi(2);
+                let best = edges.iter().map(d).fold(f64::INFINITY, f64::min);
+                assert_eq!(d(&edges[map.at(x, y).unwrap()]), best, "({x}, {y})");
+            }
+        }
+        assert_eq!(NearestEdge::new(4, 4, &[]).at(1, 1), None);
+    }
+
+    #[test]
+    fn eqs_6_8_9_reject_what_they_should() {
+        // A warm disc of radius 15 px centred at x = 40 (rendered) and x = 43 (observed): every
+        // match moves about 3 px right with aligned normals; a flipped-polarity observation
+        // (cold disc) fails Eq. 9. (A straight edge alone is rejected by KLT's eigenvalue test:
+        // the aperture problem.)
+        let step = |cx: f32, flip: bool| {
+            let data = (0..96 * 80)
+                .map(|i| {
+                    let (x, y) = ((i % 96) as f32 - cx, (i / 96) as f32 - 40.0);
+                    if (x * x + y * y < 225.0) != flip {
+                        200
+                    } else {
+                        40
+                    }
+                })
+                .collect();
+            EdgeImage::new(Gray8 { width: 96, height: 80, data }, &GeKltParams::default())
+        };
+        let params = GeKltParams::default();
+        let rendered = step(40.0, false);
+        let observed = step(43.0, false);
+        let (matches, stats) = match_edges(&rendered, &observed, &NearestEdge::new(96, 80, &observed.edges), &params);
+        assert!(matches.len() > 20, "{stats:?}");
+        for m in &matches {
+            assert!((m.tracked[0] - m.rendered[0] - 3.0).abs() < 0.5 && (m.tracked[1] - m.rendered[1]).abs() < 0.5, "{m:?}");
+            assert!((m.observed[0] - m.tracked[0]).abs() <= 1.0 && m.theta_rad < 0.3, "{m:?}");
+        }
+        let flipped = step(43.0, true);
+        let (matches, stats) = match_edges(&rendered, &flipped, &NearestEdge::new(96, 80, &flipped.edges), &params);
+        assert!(matches.is_empty() && stats.rejected_angle + stats.rejected_track == stats.candidates, "{stats:?}");
+        // Eq. 6/8: with τ_dist = 2 px a 3 px shift is rejected.
+        let tight = GeKltParams { tau_dist_px: 2.0, ..params };
+        let (matches, _) = match_edges(&rendered, &observed, &NearestEdge::new(96, 80, &observed.edges), &tight);
+        assert!(matches.is_empty());
+    }
+}

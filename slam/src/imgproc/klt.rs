@@ -1,0 +1,225 @@
+//! Pyramidal Lucas–Kanade tracking (Bouguet 2001), as OpenCV's `cv::calcOpticalFlowPyrLK`:
+//!
+//! - pyramids by the 5-tap binomial kernel [1 4 6 4 1]/16 with `BORDER_REFLECT_101`, each
+//!   level ⌈n/2⌉ on a side;
+//! - Scharr derivatives of the first image (÷32, so a unit ramp has gradient 1);
+//! - per level, coarse to fine, Gauss–Newton on the window's brightness constancy:
+//!   G = Σ ∇I∇Iᵀ, b = Σ (J − I)∇I, d ← d − G⁻¹b, until |δ| ≤ ε or the iteration limit, with
+//!   OpenCV's damping of a step that undoes the previous one;
+//! - a point fails where its window leaves the image or the smaller eigenvalue of G per
+//!   window pixel (in OpenCV's fixed-point units) is below `min_eigen_threshold`.
+//!
+//! The window is sampled bilinearly at `p − (w − 1)/2 + (i, j)`, exactly OpenCV's grid.
+
+use super::{reflect_101, Gray8, Image};
+use rayon::prelude::*;
+
+/// KLT parameters; the defaults are OpenCV's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KltParams {
+    /// Window side, px (odd).
+    pub window_px: usize,
+    /// Pyramid levels above the image (OpenCV's `maxLevel`).
+    pub max_level: usize,
+    /// Iteration limit per level.
+    pub max_iterations: usize,
+    /// Stop when a step is shorter than this, px.
+    pub epsilon_px: f32,
+    /// Minimum eigenvalue of the normal matrix per window pixel (OpenCV units).
+    pub min_eigen_threshold: f32,
+}
+
+impl Default for KltParams {
+    fn default() -> Self {
+        Self { window_px: 21, max_level: 3, max_iterations: 30, epsilon_px: 0.01, min_eigen_threshold: 1e-4 }
+    }
+}
+
+/// An image pyramid, level 0 the image itself.
+#[derive(Debug, Clone)]
+pub struct Pyramid {
+    /// Levels, finest first.
+    pub levels: Vec<Image<f32>>,
+}
+
+fn pyr_down(src: &Image<f32>) -> Image<f32> {
+    const K: [f32; 5] = [1.0, 4.0, 6.0, 4.0, 1.0];
+    let (w, h) = (src.width, src.height);
+    let (dw, dh) = (w.div_ceil(2), h.div_ceil(2));
+    // Horizontal pass at the even columns, then vertical at the even rows.
+    let mut horizontal = Image::filled(dw, h, 0.0f32);
+    horizontal.data.par_chunks_mut(dw.max(1)).enumerate().for_each(|(y, row)| {
+        for (x, o) in row.iter_mut().enumerate() {
+            *o = (0..5).map(|k| K[k] * src.data[y * w + reflect_101(2 * x as isize + k as isize - 2, w)]).sum();
+        }
+    });
+    let mut out = Image::filled(dw, dh, 0.0f32);
+    out.data.par_chunks_mut(dw.max(1)).enumerate().for_each(|(y, row)| {
+        for (x, o) in row.iter_mut().enumerate() {
+            *o = (0..5).map(|k| K[k] * horizontal.data[reflect_101(2 * y as isize + k as isize - 2, h) * dw + x]).sum::<f32>() / 256.0;
+        }
+    });
+    out
+}
+
+impl Pyramid {
+    /// Builds `max_level + 1` levels (fewer if the image gets smaller than 2 px).
+    pub fn new(image: &Gray8, max_level: usize) -> Self {
+        let mut levels = vec![Image { width: image.width, height: image.height, data: image.data.iter().map(|&v| f32::from(v)).collect() }];
+        while levels.len() <= max_level {
+            let last = &levels[levels.len() - 1];
+            if last.width < 2 || last.height < 2 {
+                break;
+            }
+            levels.push(pyr_down(last));
+        }
+        Self { levels }
+    }
+}
+
+/// Scharr derivatives ÷ 32 (reflected borders).
+fn scharr(image: &Image<f32>) -> (Image<f32>, Image<f32>) {
+    let (w, h) = (image.width, image.height);
+    let px = |x: isize, y: isize| image.data[reflect_101(y, h) * w + reflect_101(x, w)];
+    let mut gx = Image::filled(w, h, 0.0f32);
+    let mut gy = Image::filled(w, h, 0.0f32);
+    gx.data.par_chunks_mut(w.max(1)).zip(gy.data.par_chunks_mut(w.max(1))).enumerate().for_each(|(y, (rx, ry))| {
+        let y = y as isize;
+        for x in 0..w {
+            let xi = x as isize;
+            let col = |dx: isize| 3.0 * px(xi + dx, y - 1) + 10.0 * px(xi + dx, y) + 3.0 * px(xi + dx, y + 1);
+            let row = |dy: isize| 3.0 * px(xi - 1, y + dy) + 10.0 * px(xi, y + dy) + 3.0 * px(xi + 1, y + dy);
+            rx[x] = (col(1) - col(-1)) / 32.0;
+            ry[x] = (row(1) - row(-1)) / 32.0;
+        }
+    });
+    (gx, gy)
+}
+
+#[inline]
+fn bilinear(image: &Image<f32>, x0: isize, y0: isize, wts: [f32; 4]) -> f32 {
+    let (w, h) = (image.width, image.height);
+    let (xa, xb) = (reflect_101(x0, w), reflect_101(x0 + 1, w));
+    let (ya, yb) = (reflect_101(y0, h) * w, reflect_101(y0 + 1, h) * w);
+    wts[0] * image.data[ya + xa] + wts[1] * image.data[ya + xb] + wts[2] * image.data[yb + xa] + wts[3] * image.data[yb + xb]
+}
+
+fn weights(fx: f32, fy: f32) -> [f32; 4] {
+    [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy]
+}
+
+/// A tracked point: where it went, or `None` where tracking failed.
+pub type Track = Option<[f32; 2]>;
+
+/// Tracks `points` of `prev` into `next`, starting each at its own position.
+pub fn track(prev: &Pyramid, next: &Pyramid, points: &[[f32; 2]], params: &KltParams) -> Vec<Track> {
+    let levels = prev.levels.len().min(next.levels.len());
+    let derivatives: Vec<(Image<f32>, Image<f32>)> = prev.levels[..levels].iter().map(scharr).collect();
+    points.par_iter().map(|&p| track_point(prev, next, &derivatives, p, params)).collect()
+}
+
+fn track_point(prev: &Pyramid, next: &Pyramid, derivatives: &[(Image<f32>, Image<f32>)], point: [f32; 2], params: &KltParams) -> Track {
+    let win = params.window_px.max(3);
+    let half = (win as f32 - 1.0) * 0.5;
+    let n = win * win;
+    let mut patch = vec![[0.0f32; 3]; n];
+    let mut guess = [0.0f32; 2];
+    let levels = derivatives.len();
+    for level in (0..levels).rev() {
+        let scale = 1.0 / (1u32 << level) as f32;
+        let (img_i, img_j) = (&prev.levels[level], &next.levels[level]);
+        let (gx, gy) = &derivatives[level];
+        let origin = [point[0] * scale - half, point[1] * scale - half];
+        guess = if level == levels - 1 { [point[0] * scale, point[1] * scale] } else { [guess[0] * 2.0, guess[1] * 2.0] };
+        let (ix, iy) = (origin[0].floor(), origin[1].floor());
+        if ix < -(win as f32) || ix >= img_i.width as f32 || iy < -(win as f32) || iy >= img_i.height as f32 {
+            if level == 0 {
+                return None;
+            }
+            continue;
+        }
+        let wts = weights(origin[0] - ix, origin[1] - iy);
+        let (mut a11, mut a12, mut a22) = (0.0f32, 0.0f32, 0.0f32);
+        for j in 0..win {
+            for i in 0..win {
+                let (x0, y0) = (ix as isize + i as isize, iy as isize + j as isize);
+                let s = [bilinear(img_i, x0, y0, wts), bilinear(gx, x0, y0, wts), bilinear(gy, x0, y0, wts)];
+                a11 += s[1] * s[1];
+                a12 += s[1] * s[2];
+                a22 += s[2] * s[2];
+                patch[j * win + i] = s;
+            }
+        }
+        // OpenCV's eigenvalue is in units of (32·gradient)²/2²⁰ per window pixel.
+        let min_eig = (a22 + a11 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * n as f32) / 1024.0;
+        let det = a11 * a22 - a12 * a12;
+        if min_eig < params.min_eigen_threshold || det < f32::EPSILON {
+            if level == 0 {
+                return None;
+            }
+            continue;
+        }
+        let inv_det = 1.0 / det;
+        let mut previous_delta = [0.0f32; 2];
+        for iteration in 0..params.max_iterations {
+            let (ox, oy) = (guess[0] - half, guess[1] - half);
+            let (jx, jy) = (ox.floor(), oy.floor());
+            if jx < -(win as f32) || jx >= img_j.width as f32 || jy < -(win as f32) || jy >= img_j.height as f32 {
+                if level == 0 {
+                    return None;
+                }
+                break;
+            }
+            let wj = weights(ox - jx, oy - jy);
+            let (mut b1, mut b2) = (0.0f32, 0.0f32);
+            for j in 0..win {
+                for i in 0..win {
+                    let s = patch[j * win + i];
+                    let diff = bilinear(img_j, jx as isize + i as isize, jy as isize + j as isize, wj) - s[0];
+                    b1 += diff * s[1];
+                    b2 += diff * s[2];
+                }
+            }
+            let delta = [(a12 * b2 - a22 * b1) * inv_det, (a12 * b1 - a11 * b2) * inv_det];
+            guess[0] += delta[0];
+            guess[1] += delta[1];
+            if delta[0] * delta[0] + delta[1] * delta[1] <= params.epsilon_px * params.epsilon_px {
+                break;
+            }
+            if iteration > 0 && (delta[0] + previous_delta[0]).abs() < 0.01 && (delta[1] + previous_delta[1]).abs() < 0.01 {
+                guess[0] -= delta[0] * 0.5;
+                guess[1] -= delta[1] * 0.5;
+                break;
+            }
+            previous_delta = delta;
+        }
+    }
+    (guess[0].is_finite() && guess[1].is_finite()).then_some(guess)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn texture(w: usize, h: usize, shift: [f32; 2]) -> Gray8 {
+        let f = |x: f32, y: f32| {
+            128.0 + 50.0 * (0.21 * x + 0.05 * y).sin() + 40.0 * (0.17 * y - 0.07 * x).cos() + 20.0 * (0.31 * (x + y)).sin()
+        };
+        let data = (0..w * h).map(|i| f((i % w) as f32 - shift[0], (i / w) as f32 - shift[1]).round().clamp(0.0, 255.0) as u8).collect();
+        Gray8 { width: w, height: h, data }
+    }
+
+    #[test]
+    fn recovers_a_known_subpixel_shift() {
+        let (w, h) = (128, 96);
+        let shift = [3.3f32, -2.6];
+        let prev = Pyramid::new(&texture(w, h, [0.0, 0.0]), 3);
+        let next = Pyramid::new(&texture(w, h, shift), 3);
+        let points: Vec<[f32; 2]> = (0..5).flat_map(|i| (0..4).map(move |j| [30.0 + 15.0 * i as f32, 25.0 + 15.0 * j as f32])).collect();
+        let tracks = track(&prev, &next, &points, &KltParams::default());
+        for (p, t) in points.iter().zip(&tracks) {
+            let t = t.expect("tracked");
+            assert!((t[0] - p[0] - shift[0]).abs() < 0.05 && (t[1] - p[1] - shift[1]).abs() < 0.05, "{p:?} -> {t:?}");
+        }
+    }
+}
