@@ -117,9 +117,9 @@ mod tests {
         let counts = 400_000.0 / ((1428.0f64 / 300.0).exp() - 1.0) - 100.0;
         assert!((counts - 3355.845).abs() < 0.01, "{counts}");
         assert!((relative_radiance(&FLIR, counts) - 8.1e9).abs() < 1.0);
-        // The ratio of two radiances is (T₁/T₂)⁴ whatever ε and σ are: 310 K vs 300 K → 1.1400.
+        // The ratio of two radiances is (T₁/T₂)⁴ whatever ε and σ are: 310 K vs 300 K → 1.1401494.
         let ratio = relative_radiance(&FLIR, FLIR.counts(310.0)) / relative_radiance(&FLIR, FLIR.counts(300.0));
-        assert!((ratio - (310.0f64 / 300.0).powi(4)).abs() < 1e-12 && (ratio - 1.140_080).abs() < 1e-6);
+        assert!((ratio - (310.0f64 / 300.0).powi(4)).abs() < 1e-12 && (ratio - 1.140_149_4).abs() < 1e-6);
         assert_eq!(relative_radiance(&FLIR, -150.0), 0.0);
     }
 
