@@ -77,7 +77,9 @@ pub fn run_klt(prev: &Path, next: &Path, points: &Path, output: &Path, params: &
 /// PI-EAT-SLAM preprocessing of a raw 16-bit frame with a sequence's calibration.
 pub fn run_preprocess(raw: &Path, calibration: &Path, output: &Path, rescaling: Rescaling) -> Result<()> {
     let calibration = Calibration::read(calibration)?;
-    let image = image_io::read_png16(raw)?;
+    let png = image_io::read_png16(raw)?;
+    let image =
+        isotherm_slam::preprocess::Counts { width: png.width, height: png.height, data: png.data.iter().map(|&v| f32::from(v)).collect() };
     let params = PreprocessParams { rescaling, ..Default::default() };
     write_gray8(output, &preprocess(&image, &calibration.cam0.thermal.radiometry, &params))
 }

@@ -11,3 +11,4 @@ pub mod evaluation;
 pub mod harness;
 pub mod image_ops;
 pub mod scoring;
+pub mod slam_cli;

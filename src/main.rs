@@ -22,6 +22,26 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run PI-EAT-SLAM on a sequence folder.
+    Slam {
+        /// Sequence folder.
+        sequence: PathBuf,
+        /// Output folder (appears only when complete).
+        #[arg(long)]
+        out: PathBuf,
+        /// Configuration TOML (every key optional; see `isotherm_slam::pi_eat::PiEatConfig`).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Override a configuration key: KEY=VALUE (TOML value), repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Also write the trajectory to this file.
+        #[arg(long)]
+        trajectory: Option<PathBuf>,
+        /// Replace an existing non-empty output folder.
+        #[arg(long)]
+        force: bool,
+    },
     /// Image operations of the SLAM front end on PNG files.
     Image {
         #[command(subcommand)]
@@ -477,6 +497,36 @@ fn run() -> Result<()> {
             }
         }
         Command::Image { op } => image_op(op)?,
+        Command::Slam { sequence, out, config, set, trajectory, force } => {
+            let options = isotherm::slam_cli::SlamOptions { config, set, force, trajectory };
+            let bar = ProgressBar::new(0);
+            if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+                bar.set_style(
+                    ProgressStyle::with_template("{bar:40} {pos}/{len} frames {elapsed} eta {eta}")
+                        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+                );
+            } else {
+                bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+            }
+            let output = isotherm::slam_cli::run(&sequence, &out, &options, |done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            let t = &output.timing;
+            let lost = output.frames.iter().filter(|f| f.lost).count();
+            println!(
+                "{}: {} frames, {} keyframes, {} lost, {} Gaussians, {:.2} FPS (tracking {:.1} ms/frame, mapping {:.1} ms/frame alongside)",
+                out.display(),
+                t.frames,
+                output.keyframes.len(),
+                lost,
+                output.map.len(),
+                t.fps,
+                t.tracking_ms,
+                t.mapping_ms
+            );
+        }
         Command::MapConvert { input, output } => {
             let map: isotherm_slam::GaussianMap<f32> = isotherm_slam::ply::read(&input)?;
             isotherm_slam::ply::write(&output, &map)?;

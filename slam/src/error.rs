@@ -24,6 +24,9 @@ pub enum SlamError {
         /// What is wrong.
         message: String,
     },
+    /// Reading the sequence failed.
+    #[error(transparent)]
+    Sequence(#[from] isotherm_sequence::Error),
     /// Inconsistent inputs (image sizes, gradient buffers, parameter counts).
     #[error("{0}")]
     Invalid(String),

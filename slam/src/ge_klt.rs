@@ -13,7 +13,8 @@ use crate::imgproc::klt::{track, KltParams, Pyramid};
 use crate::imgproc::{Gray8, Image};
 
 /// GE-KLT parameters (the paper's thresholds by default).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct GeKltParams {
     /// τ_dist of Eqs. 6 and 8, px.
     pub tau_dist_px: f32,

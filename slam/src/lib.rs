@@ -12,11 +12,16 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod camera;
+pub mod e_smooth;
 pub mod error;
 pub mod gaussians;
 pub mod ge_klt;
 pub mod imgproc;
+pub mod keyframes;
+pub mod mapping;
 pub mod optim;
+pub mod photometric;
+pub mod pi_eat;
 pub mod ply;
 pub mod preprocess;
 pub mod projection;
@@ -26,6 +31,8 @@ pub mod reference;
 pub mod se3;
 mod simd;
 pub mod tiles;
+pub mod tracking;
+pub mod undistort;
 
 pub use camera::{Intrinsics, View};
 pub use error::{Result, SlamError};

@@ -7,7 +7,8 @@ use crate::gaussians::GaussianMap;
 use crate::real::Real;
 
 /// Learning rates per parameter group (0 freezes a group).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct LearningRates {
     /// Means.
     pub means: f64,

@@ -13,11 +13,13 @@
 
 use crate::imgproc::bilateral::{bilateral, BilateralParams};
 use crate::imgproc::clahe::{clahe, ClaheParams};
+use crate::imgproc::Image;
 use crate::imgproc::{saturate_u8, Gray8};
-use isotherm_sequence::{GrayImageU16, Radiometry};
+use isotherm_sequence::Radiometry;
 
 /// How counts become 8-bit intensities before CLAHE.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Rescaling {
     /// Stefan–Boltzmann rescaling (Eqs. 4–5).
     StefanBoltzmann,
@@ -26,7 +28,8 @@ pub enum Rescaling {
 }
 
 /// Preprocessing parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PreprocessParams {
     /// The rescaling.
     pub rescaling: Rescaling,
@@ -83,8 +86,11 @@ pub fn robust_range(values: &[f64], q: f64) -> (f64, f64) {
     (lo, *hi)
 }
 
+/// Raw counts (possibly resampled, so not integers).
+pub type Counts = Image<f32>;
+
 /// The 8-bit image after rescaling (steps 1–3), before CLAHE.
-pub fn rescale(raw: &GrayImageU16, radiometry: &Radiometry, params: &PreprocessParams) -> Gray8 {
+pub fn rescale(raw: &Counts, radiometry: &Radiometry, params: &PreprocessParams) -> Gray8 {
     let values: Vec<f64> = match params.rescaling {
         Rescaling::StefanBoltzmann => raw.data.iter().map(|&s| relative_radiance(radiometry, f64::from(s))).collect(),
         Rescaling::MinMaxCounts => raw.data.iter().map(|&s| f64::from(s)).collect(),
@@ -94,7 +100,7 @@ pub fn rescale(raw: &GrayImageU16, radiometry: &Radiometry, params: &PreprocessP
 }
 
 /// The full preprocessing chain: rescaling, CLAHE, bilateral filter.
-pub fn preprocess(raw: &GrayImageU16, radiometry: &Radiometry, params: &PreprocessParams) -> Gray8 {
+pub fn preprocess(raw: &Counts, radiometry: &Radiometry, params: &PreprocessParams) -> Gray8 {
     let mut image = rescale(raw, radiometry, params);
     if let Some(p) = &params.clahe {
         image = clahe(&image, p);
@@ -137,8 +143,7 @@ mod tests {
     fn stefan_boltzmann_rescaling_stretches_the_warm_end() {
         // Temperatures 295, 300, 305 K: linear in counts vs T⁴ put the middle at different grey
         // levels; in T⁴ the middle is (300⁴ − 295⁴)/(305⁴ − 295⁴)·255 = 125.0.
-        let raw =
-            GrayImageU16 { width: 3, height: 1, data: [295.0, 300.0, 305.0].iter().map(|&t| FLIR.counts(t).round() as u16).collect() };
+        let raw = Counts { width: 3, height: 1, data: [295.0, 300.0, 305.0].iter().map(|&t| FLIR.counts(t) as f32).collect() };
         let params = PreprocessParams { clip_fraction: 0.0, clahe: None, bilateral: None, ..Default::default() };
         let sb = rescale(&raw, &FLIR, &params);
         let expected = ((300.0f64.powi(4) - 295.0f64.powi(4)) / (305.0f64.powi(4) - 295.0f64.powi(4)) * 255.0).round() as i32;

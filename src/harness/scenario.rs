@@ -3,7 +3,8 @@
 //!
 //! - `[slam]`: the system under test — `command` (a template with `{sequence}`,
 //!   `{calibration}`, `{trajectory}`, `{output_dir}`, `{seed}`, `{scenario_dir}`) and
-//!   `time_limit_s`.
+//!   `time_limit_s`; or `system = "pi-eat"` (this build's PI-EAT-SLAM, `isotherm slam`) with an
+//!   optional `config` file and `set = ["key=value"]` overrides.
 //! - `[evaluation]`: the scoring [`Protocol`] (alignment, RPE deltas, …) and `aggregate`, how
 //!   trials of several seeds are combined before judging.
 //! - `[criteria]`: `metric = value` (upper bound) or `metric = { success, acceptable,
@@ -36,6 +37,52 @@ pub struct SlamConfig {
 
 fn default_time_limit() -> f64 {
     3600.0
+}
+
+/// `[slam]` as written: a `command` template, or a built-in `system` (`"pi-eat"`) with an
+/// optional `config` file (relative to the scenario) and `set = ["key=value", …]` overrides.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SlamTable {
+    command: Option<String>,
+    system: Option<String>,
+    config: Option<PathBuf>,
+    #[serde(default)]
+    set: Vec<String>,
+    #[serde(default = "default_time_limit")]
+    time_limit_s: f64,
+}
+
+/// The isotherm binary that built-in systems run: `$ISOTHERM_BIN`, else this executable.
+fn isotherm_binary() -> PathBuf {
+    std::env::var_os("ISOTHERM_BIN").map(PathBuf::from).or_else(|| std::env::current_exe().ok()).unwrap_or_else(|| PathBuf::from("isotherm"))
+}
+
+fn quote(text: &str) -> String {
+    format!("'{}'", text.replace('\'', r"'\''"))
+}
+
+/// The command template of a built-in system.
+fn builtin_command(loaded: &LoadedScenario, table: &SlamTable) -> Result<String> {
+    let system = table.system.as_deref().unwrap_or_default();
+    if system != "pi-eat" {
+        return Err(located(loaded, "slam.system", format!("unknown system {system:?} (known: \"pi-eat\")")));
+    }
+    let mut command = format!("{} slam {{sequence}} --out {{output_dir}} --trajectory {{trajectory}} --force", quote(&isotherm_binary().to_string_lossy()));
+    if let Some(config) = &table.config {
+        let path = loaded.base_dir.join(config);
+        if !path.is_file() {
+            return Err(located(loaded, "slam.config", format!("{} does not exist", path.display())));
+        }
+        command += &format!(" --config {}", quote(&path.to_string_lossy()));
+    }
+    for s in &table.set {
+        if !s.contains('=') || s.contains(['{', '}']) {
+            return Err(located(loaded, "slam.set", format!("{s:?}: expected \"key=value\"")));
+        }
+        command += &format!(" --set {}", quote(s));
+    }
+    Ok(command)
 }
 
 /// How several trials (seeds) are combined before a criterion is judged.
@@ -119,7 +166,20 @@ impl HarnessScenario {
     pub fn from_loaded(mut loaded: LoadedScenario) -> Result<Self> {
         let s = &mut loaded.scenario;
         let (slam, evaluation, criteria, sweep) = (s.slam.take(), s.evaluation.take(), s.criteria.take(), s.sweep.take());
-        let slam: Option<SlamConfig> = slam.map(|t| table_into(&loaded, "slam", t)).transpose()?;
+        let slam: Option<SlamTable> = slam.map(|t| table_into(&loaded, "slam", t)).transpose()?;
+        let slam = match slam {
+            None => None,
+            Some(t) => {
+                let command = match (&t.command, &t.system) {
+                    (Some(c), None) if t.config.is_none() && t.set.is_empty() => c.clone(),
+                    (None, Some(_)) => builtin_command(&loaded, &t)?,
+                    (Some(_), Some(_)) => return Err(located(&loaded, "slam.system", "give either command or system, not both")),
+                    (Some(_), None) => return Err(located(&loaded, "slam.config", "config and set go with system, not command")),
+                    (None, None) => return Err(located(&loaded, "slam", "needs command or system")),
+                };
+                Some(SlamConfig { command, time_limit_s: t.time_limit_s })
+            }
+        };
         if let Some(slam) = &slam {
             check_template(&slam.command).map_err(|m| located(&loaded, "slam.command", m))?;
             if !(slam.time_limit_s > 0.0 && slam.time_limit_s.is_finite()) {

@@ -7,7 +7,8 @@ use super::{reflect_101, saturate_u8, Gray8};
 use rayon::prelude::*;
 
 /// Bilateral filter parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct BilateralParams {
     /// Neighbourhood diameter in pixels (≤ 0: from `sigma_space_px`).
     pub diameter_px: i32,

@@ -13,7 +13,8 @@ use super::{replicate, Gray8, Image};
 use rayon::prelude::*;
 
 /// Canny thresholds on the L1 gradient magnitude (OpenCV's convention).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct CannyParams {
     /// Hysteresis low threshold.
     pub low: f64,

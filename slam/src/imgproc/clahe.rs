@@ -12,7 +12,8 @@ use rayon::prelude::*;
 
 /// CLAHE parameters (OpenCV's defaults are clip 40, 8 × 8 tiles; [20] of the paper and most
 /// thermal pipelines use clip 2).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ClaheParams {
     /// Contrast limit (multiples of the uniform histogram height).
     pub clip_limit: f64,

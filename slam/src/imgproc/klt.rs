@@ -15,7 +15,8 @@ use super::{reflect_101, Gray8, Image};
 use rayon::prelude::*;
 
 /// KLT parameters; the defaults are OpenCV's.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct KltParams {
     /// Window side, px (odd).
     pub window_px: usize,

@@ -1,0 +1,479 @@
+//! The PI-EAT-SLAM system: preprocessing → tracking (GE-KLT or the photometric ablation) →
+//! keyframing → mapping in its own thread, on a sequence read through `isotherm-sequence`.
+//!
+//! Concurrency without losing determinism: the mapper runs on its own thread from one
+//! keyframe to the next while tracking goes on with the map as it was when that keyframe was
+//! inserted; at the next keyframe the tracker waits for the mapper (joins it) and adopts its
+//! map. Which map each frame is tracked against therefore depends only on the sequence, never
+//! on thread timing, and the output is byte-identical whatever the thread count.
+
+use crate::camera::View;
+use crate::ge_klt::GeKltParams;
+use crate::imgproc::Image;
+use crate::keyframes::{is_keyframe, update_window, KeyframeParams, LastKeyframe};
+use crate::mapping::{median_depth_m, Keyframe, MapState, MappingParams, MappingTiming};
+use crate::photometric::{track_photometric, PhotometricParams};
+use crate::preprocess::{preprocess, Counts, PreprocessParams, Rescaling};
+use crate::rasterizer::{CpuRasterizer, Rasterizer};
+use crate::tracking::{track, TrackingFrame, TrackingParams};
+use crate::undistort::{intrinsics, Undistorter};
+use crate::{GaussianMap, Result, SlamError};
+use isotherm_sequence::{Pose, Sequence};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+/// The paper's ablation switches (all on = the full system).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Ablation {
+    /// Stefan–Boltzmann rescaling (off: min–max of the counts).
+    pub sb_rescaling: bool,
+    /// GE-KLT tracking (off: photometric tracking).
+    pub ge_klt: bool,
+    /// Edge-aware smoothness in mapping.
+    pub edge_smoothing: bool,
+}
+
+impl Default for Ablation {
+    fn default() -> Self {
+        Self { sb_rescaling: true, ge_klt: true, edge_smoothing: true }
+    }
+}
+
+/// What is written besides the trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OutputParams {
+    /// Render the final map at every n-th frame that is not a keyframe (0: none).
+    pub render_every: usize,
+}
+
+impl Default for OutputParams {
+    fn default() -> Self {
+        Self { render_every: 15 }
+    }
+}
+
+/// The whole configuration (`isotherm slam --config FILE`; every key optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct PiEatConfig {
+    /// Seed of mapping's random keyframe choice.
+    pub seed: u64,
+    /// §IV.A.
+    pub preprocess: PreprocessParams,
+    /// §IV.B matching.
+    pub ge_klt: GeKltParams,
+    /// §IV.B pose solve.
+    pub tracking: TrackingParams,
+    /// The photometric tracking of the ablation.
+    pub photometric: PhotometricParams,
+    /// §IV.C.
+    pub keyframes: KeyframeParams,
+    /// §IV.E.
+    pub mapping: MappingParams,
+    /// Switches.
+    pub ablation: Ablation,
+    /// Outputs.
+    pub output: OutputParams,
+}
+
+impl PiEatConfig {
+    /// Parses a TOML configuration; errors name the file, line and key.
+    pub fn from_toml(path: &std::path::Path, text: &str) -> Result<Self> {
+        let config: Self = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            SlamError::Format {
+                path: path.to_path_buf(),
+                message: format!("{}{}", line.map(|l| format!("line {l}: ")).unwrap_or_default(), e.message()),
+            }
+        })?;
+        config.validate().map_err(|message| SlamError::Format { path: path.to_path_buf(), message })?;
+        Ok(config)
+    }
+
+    /// Range checks of the keys a bad value would break.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let positive =
+            |key: &str, v: f64| if v > 0.0 && v.is_finite() { Ok(()) } else { Err(format!("{key} must be positive, found {v}")) };
+        positive("ge_klt.tau_dist_px", f64::from(self.ge_klt.tau_dist_px))?;
+        positive("ge_klt.tau_angle_deg", f64::from(self.ge_klt.tau_angle_deg))?;
+        positive("ge_klt.max_points", self.ge_klt.max_points as f64)?;
+        if self.ge_klt.klt.window_px < 3 || self.ge_klt.klt.window_px.is_multiple_of(2) {
+            return Err(format!("ge_klt.klt.window_px must be odd and at least 3, found {}", self.ge_klt.klt.window_px));
+        }
+        positive("keyframes.window", self.keyframes.window as f64)?;
+        positive("mapping.init_stride", self.mapping.init_stride as f64)?;
+        positive("tracking.depth_stride", self.tracking.depth_stride as f64)?;
+        if !(0.0..1.0).contains(&self.mapping.init_opacity) || self.mapping.init_opacity <= 0.0 {
+            return Err(format!("mapping.init_opacity must be in (0, 1), found {}", self.mapping.init_opacity));
+        }
+        for (key, v) in [
+            ("tracking.lambda_ge_klt", self.tracking.lambda_ge_klt),
+            ("tracking.lambda_geo", self.tracking.lambda_geo),
+            ("mapping.lambda_pho", self.mapping.lambda_pho),
+            ("mapping.lambda_smooth", self.mapping.lambda_smooth),
+            ("mapping.lambda_depth", self.mapping.lambda_depth),
+            ("mapping.lambda_iso", self.mapping.lambda_iso),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(format!("{key} must be non-negative, found {v}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The configuration with the ablation switches applied.
+    pub fn effective(&self) -> Self {
+        let mut c = self.clone();
+        if !c.ablation.sb_rescaling {
+            c.preprocess.rescaling = Rescaling::MinMaxCounts;
+        }
+        if !c.ablation.edge_smoothing {
+            c.mapping.lambda_smooth = 0.0;
+        }
+        c
+    }
+}
+
+/// Per-frame tracking record.
+#[derive(Debug, Clone, Serialize)]
+pub struct FrameLog {
+    /// Frame index.
+    pub frame: usize,
+    /// Timestamp, ns.
+    pub timestamp_ns: i64,
+    /// GE-KLT inliers (or high-gradient pixels for photometric tracking).
+    pub inliers: usize,
+    /// Eq. 11 at the last round.
+    pub ge_klt_loss: f64,
+    /// Depth residuals in the last solve.
+    pub depth_residuals: usize,
+    /// Lost (after re-localisation).
+    pub lost: bool,
+    /// Re-localised from a keyframe.
+    pub relocalised: bool,
+    /// Became a keyframe.
+    pub keyframe: bool,
+    /// Gaussians in the map.
+    pub gaussians: usize,
+}
+
+/// Component times (ms per processed frame) as in the paper's §V.E.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Timing {
+    /// Frames tracked.
+    pub frames: usize,
+    /// Wall time of the run, s.
+    pub wall_s: f64,
+    /// Frames per second (frames / wall time).
+    pub fps: f64,
+    /// Loading and undistortion, ms per frame.
+    pub load_ms: f64,
+    /// S-B rescaling + CLAHE + bilateral, ms per frame.
+    pub preprocessing_ms: f64,
+    /// Tracking (renders, GE-KLT, pose solve), ms per frame.
+    pub tracking_ms: f64,
+    /// Keyframe decisions, densification, window, pruning, ms per frame.
+    pub keyframing_ms: f64,
+    /// Mapper thread busy time, ms per frame (runs alongside tracking).
+    pub mapping_ms: f64,
+    /// Of mapping, the edge-aware smoothness loss, ms per frame.
+    pub smoothing_ms: f64,
+    /// Waiting for the mapper at keyframes, ms per frame.
+    pub mapping_wait_ms: f64,
+    /// Peak resident memory, MiB (Linux VmHWM; 0 elsewhere).
+    pub peak_memory_mib: f64,
+}
+
+/// Everything a run produces.
+#[derive(Debug, Clone)]
+pub struct SlamOutput {
+    /// world_from_camera per tracked frame.
+    pub trajectory: Vec<(i64, Pose)>,
+    /// world_from_camera per keyframe.
+    pub keyframes: Vec<(i64, Pose)>,
+    /// Final map.
+    pub map: GaussianMap<f32>,
+    /// Per-frame log.
+    pub frames: Vec<FrameLog>,
+    /// Renders of the final map: (frame index, intensities in [0, 1]).
+    pub renders: Vec<(usize, Image<f32>)>,
+    /// Timing.
+    pub timing: Timing,
+}
+
+/// Peak resident set size, MiB.
+pub fn peak_memory_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .map_or(0.0, |kb| kb / 1024.0)
+}
+
+struct Observation {
+    target: Vec<f32>,
+    tracking: TrackingFrame,
+}
+
+type MapperJob = JoinHandle<(MapState, MappingTiming)>;
+
+fn spawn_mapper(
+    mut state: MapState,
+    window: Vec<Arc<Keyframe>>,
+    all: Vec<Arc<Keyframe>>,
+    view: View,
+    iterations: usize,
+    params: MappingParams,
+    seed: u64,
+) -> MapperJob {
+    std::thread::spawn(move || {
+        let timing = state.optimise(&window, &all, &view.intrinsics, iterations, &params, seed);
+        (state, timing)
+    })
+}
+
+fn join(job: Option<MapperJob>, fallback: &mut MapState, totals: &mut MappingTiming) -> Result<()> {
+    if let Some(job) = job {
+        let (state, timing) = job.join().map_err(|_| SlamError::Invalid("the mapping thread panicked".into()))?;
+        *fallback = state;
+        totals.mapping_ms += timing.mapping_ms;
+        totals.smoothing_ms += timing.smoothing_ms;
+        totals.iterations += timing.iterations;
+    }
+    Ok(())
+}
+
+/// Runs PI-EAT-SLAM on a sequence. `progress(done, total)` is called after every frame.
+pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(usize, usize)) -> Result<SlamOutput> {
+    let config = config.effective();
+    let start = Instant::now();
+    let cam = &sequence.calibration.cam0;
+    let radiometry = cam.thermal.radiometry;
+    let view = View { intrinsics: intrinsics(cam), camera_from_world: Pose::identity() };
+    let undistorter = Undistorter::new(cam);
+    let (w, h) = (view.intrinsics.width, view.intrinsics.height);
+    let mut timing = Timing::default();
+    let mut mapper_totals = MappingTiming::default();
+    let mut state = MapState::default();
+    let mut snapshot = Arc::new(GaussianMap::<f32>::new());
+    let mut snapshot_ids: Arc<Vec<u64>> = Arc::new(Vec::new());
+    let mut job: Option<MapperJob> = None;
+    let mut all_keyframes: Vec<Arc<Keyframe>> = Vec::new();
+    let mut window: Vec<Arc<Keyframe>> = Vec::new();
+    let mut out = SlamOutput {
+        trajectory: Vec::new(),
+        keyframes: Vec::new(),
+        map: GaussianMap::new(),
+        frames: Vec::new(),
+        renders: Vec::new(),
+        timing: Timing::default(),
+    };
+    let mut poses: Vec<Pose> = Vec::new(); // camera_from_world of tracked frames
+    let mut render_requests: Vec<(usize, Pose)> = Vec::new();
+    let total = sequence.frames.len();
+    for (n, frame) in sequence.frames.iter().enumerate() {
+        progress(n, total);
+        if frame.nuc {
+            continue;
+        }
+        let t0 = Instant::now();
+        let raw = sequence.raw_frame(frame)?;
+        let counts =
+            undistorter.bilinear(&Counts { width: raw.width, height: raw.height, data: raw.data.iter().map(|&v| f32::from(v)).collect() });
+        if (counts.width, counts.height) != (w, h) {
+            return Err(SlamError::Invalid(format!("frame {}: {}×{} image, calibration says {w}×{h}", frame.index, raw.width, raw.height)));
+        }
+        let depth_m = match sequence.depth_frames.iter().min_by_key(|d| (d.timestamp_ns - frame.timestamp_ns).abs()) {
+            Some(d) if (d.timestamp_ns - frame.timestamp_ns).abs() < 20_000_000 => {
+                let depth = sequence.depth_frame_m(d)?;
+                undistorter.nearest(&Image { width: depth.width, height: depth.height, data: depth.data }).data
+            }
+            _ => vec![f32::NAN; w * h],
+        };
+        let t1 = Instant::now();
+        let image = preprocess(&counts, &radiometry, &config.preprocess);
+        let obs = Observation {
+            target: image.data.iter().map(|&v| f32::from(v) / 255.0).collect(),
+            tracking: TrackingFrame::new(image, depth_m, &config.ge_klt),
+        };
+        let t2 = Instant::now();
+        timing.load_ms += (t1 - t0).as_secs_f64() * 1e3;
+        timing.preprocessing_ms += (t2 - t1).as_secs_f64() * 1e3;
+
+        let mut log = FrameLog {
+            frame: frame.index,
+            timestamp_ns: frame.timestamp_ns,
+            inliers: 0,
+            ge_klt_loss: 0.0,
+            depth_residuals: 0,
+            lost: false,
+            relocalised: false,
+            keyframe: false,
+            gaussians: snapshot.len(),
+        };
+        let pose = if poses.is_empty() {
+            Pose::identity()
+        } else {
+            let last = poses[poses.len() - 1];
+            let moving = poses.len() >= 2 && !out.frames.last().is_some_and(|f| f.lost);
+            let prediction = if moving { last * poses[poses.len() - 2].inverse() * last } else { last };
+            let tracked = track_frame(&snapshot, &view, &obs, &prediction, &last, &config, &window, &mut log);
+            timing.tracking_ms += t2.elapsed().as_secs_f64() * 1e3;
+            tracked
+        };
+        let t3 = Instant::now();
+        // Keyframe decision.
+        let make_keyframe = match all_keyframes.last() {
+            None => true,
+            Some(last) if !log.lost => {
+                let render = CpuRasterizer.render(&snapshot, &View { camera_from_world: pose, ..view });
+                let visible = crate::mapping::ids_of(&snapshot_ids, &render);
+                let lk = LastKeyframe {
+                    frame_index: last.frame_index,
+                    camera_from_world: &last.camera_from_world,
+                    visible: &last.visible,
+                    median_depth_m: last.median_depth_m,
+                };
+                let with_depth: Vec<usize> = (0..w * h).filter(|&i| obs.tracking.depth_m[i] > 0.01).collect();
+                let unmapped = with_depth.iter().filter(|&&i| render.opacity[i] < 0.95).count() as f64 / with_depth.len().max(1) as f64;
+                let due = frame.index >= last.frame_index + config.keyframes.interval;
+                is_keyframe(&config.keyframes, frame.index, &pose, &visible, &lk, window.len())
+                    || (due && unmapped > config.keyframes.max_unmapped_fraction)
+            }
+            Some(_) => false,
+        };
+        if make_keyframe {
+            let wait = Instant::now();
+            join(job.take(), &mut state, &mut mapper_totals)?;
+            timing.mapping_wait_ms += wait.elapsed().as_secs_f64() * 1e3;
+            let kf_view = View { camera_from_world: pose, ..view };
+            let mut kf = Keyframe {
+                id: all_keyframes.len(),
+                frame_index: frame.index,
+                timestamp_ns: frame.timestamp_ns,
+                camera_from_world: pose,
+                median_depth_m: median_depth_m(&obs.tracking.depth_m),
+                depth_m: obs.tracking.depth_m.clone(),
+                target: obs.target.clone(),
+                visible: Vec::new(),
+            };
+            let opacity = (!state.map.is_empty()).then(|| CpuRasterizer.render(&state.map, &kf_view).opacity);
+            state.densify(&kf, &view.intrinsics, opacity.as_deref(), &config.mapping, all_keyframes.len());
+            let render = CpuRasterizer.render(&state.map, &kf_view);
+            kf.visible = state.visible_ids(&render);
+            state.mark_seen(&kf.visible);
+            let kf = Arc::new(kf);
+            let lists: Vec<&[u64]> = window.iter().map(|k| k.visible.as_slice()).collect();
+            let keep = update_window(&config.keyframes, &kf.visible, &lists);
+            window = keep.iter().map(|&i| window[i].clone()).chain(std::iter::once(kf.clone())).collect();
+            all_keyframes.push(kf.clone());
+            state.prune(&config.mapping, all_keyframes.len());
+            snapshot = Arc::new(state.map.clone());
+            snapshot_ids = Arc::new(state.ids.clone());
+            let iterations = if all_keyframes.len() == 1 { config.mapping.first_iterations } else { config.mapping.iterations };
+            job = Some(spawn_mapper(
+                std::mem::take(&mut state),
+                window.clone(),
+                all_keyframes.clone(),
+                view,
+                iterations,
+                config.mapping,
+                config.seed,
+            ));
+            if all_keyframes.len() == 1 {
+                // As MonoGS, tracking starts once the first keyframe's map is optimised.
+                let wait = Instant::now();
+                join(job.take(), &mut state, &mut mapper_totals)?;
+                timing.mapping_wait_ms += wait.elapsed().as_secs_f64() * 1e3;
+                snapshot = Arc::new(state.map.clone());
+                snapshot_ids = Arc::new(state.ids.clone());
+            }
+            out.keyframes.push((frame.timestamp_ns, pose.inverse()));
+            log.keyframe = true;
+        } else if config.output.render_every > 0 && out.trajectory.len().is_multiple_of(config.output.render_every) {
+            render_requests.push((frame.index, pose));
+        }
+        timing.keyframing_ms += t3.elapsed().as_secs_f64() * 1e3;
+        log.gaussians = snapshot.len();
+        poses.push(pose);
+        out.trajectory.push((frame.timestamp_ns, pose.inverse()));
+        out.frames.push(log);
+    }
+    progress(total, total);
+    join(job.take(), &mut state, &mut mapper_totals)?;
+    for (index, pose) in render_requests {
+        let r = CpuRasterizer.render(&state.map, &View { camera_from_world: pose, ..view });
+        out.renders.push((index, Image { width: w, height: h, data: r.intensity }));
+    }
+    let frames = out.trajectory.len().max(1) as f64;
+    timing.frames = out.trajectory.len();
+    timing.wall_s = start.elapsed().as_secs_f64();
+    timing.fps = timing.frames as f64 / timing.wall_s.max(1e-9);
+    for v in
+        [&mut timing.load_ms, &mut timing.preprocessing_ms, &mut timing.tracking_ms, &mut timing.keyframing_ms, &mut timing.mapping_wait_ms]
+    {
+        *v /= frames;
+    }
+    timing.mapping_ms = mapper_totals.mapping_ms / frames;
+    timing.smoothing_ms = mapper_totals.smoothing_ms / frames;
+    timing.peak_memory_mib = peak_memory_mib();
+    out.map = state.map;
+    out.timing = timing;
+    Ok(out)
+}
+
+/// Tracks one frame from the constant-velocity prediction. A result with too few inliers, or
+/// one that jumps further from its starting point than `max_jump_m` / `max_jump_deg` (a
+/// diverged solve), is rejected; re-localisation then starts from the previous pose and from
+/// the newest keyframes, keeping the accepted result with the most inliers. A frame nothing
+/// accepts is lost and keeps the previous pose.
+#[allow(clippy::too_many_arguments)]
+fn track_frame(
+    map: &GaussianMap<f32>,
+    view: &View,
+    obs: &Observation,
+    prediction: &Pose,
+    previous: &Pose,
+    config: &PiEatConfig,
+    window: &[Arc<Keyframe>],
+    log: &mut FrameLog,
+) -> Pose {
+    let attempt = |initial: &Pose| -> (Pose, usize, f64, bool, usize) {
+        let (pose, inliers, loss, lost, depth) = if config.ablation.ge_klt {
+            let r = track(map, view, &obs.tracking, initial, &config.tracking, &config.ge_klt);
+            (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals)
+        } else {
+            let r = track_photometric(map, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric);
+            (r.camera_from_world, r.pixels, 0.0, r.lost, 0)
+        };
+        let jump = pose * initial.inverse();
+        let diverged = !(jump.translation.vector.norm() <= config.tracking.max_jump_m
+            && jump.rotation.angle().to_degrees() <= config.tracking.max_jump_deg);
+        (pose, inliers, loss, lost || diverged, depth)
+    };
+    let (mut pose, mut inliers, mut loss, mut lost, mut depth) = attempt(prediction);
+    if lost {
+        let starts = std::iter::once(*previous).chain(window.iter().rev().take(3).map(|k| k.camera_from_world));
+        let mut best: Option<(Pose, usize, f64, usize)> = None;
+        for start in starts {
+            let (p, i, l, still_lost, d) = attempt(&start);
+            if !still_lost && best.as_ref().is_none_or(|b| i > b.1) {
+                best = Some((p, i, l, d));
+            }
+        }
+        if let Some((p, i, l, d)) = best {
+            (pose, inliers, loss, lost, depth) = (p, i, l, false, d);
+            log.relocalised = true;
+        } else {
+            pose = *previous;
+        }
+    }
+    log.inliers = inliers;
+    log.depth_residuals = depth;
+    log.ge_klt_loss = loss;
+    log.lost = lost;
+    pose
+}

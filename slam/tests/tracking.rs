@@ -1,0 +1,146 @@
+//! Tracking recovers a known camera motion: a map is built from one synthetic keyframe (a
+//! wall and boxes with warm and cold patches), the "observed" frame is rendered from a moved
+//! camera, and GE-KLT (and the photometric baseline) must find the motion from the previous
+//! pose.
+
+use isotherm_sequence::Pose;
+use isotherm_slam::ge_klt::GeKltParams;
+use isotherm_slam::imgproc::Gray8;
+use isotherm_slam::mapping::{Keyframe, MapState, MappingParams};
+use isotherm_slam::photometric::{track_photometric, PhotometricParams};
+use isotherm_slam::rasterizer::{CpuRasterizer, Rasterizer};
+use isotherm_slam::tracking::{render_to_u8, track, TrackingFrame, TrackingParams};
+use isotherm_slam::{GaussianMap, Intrinsics, View};
+use nalgebra::{Translation3, UnitQuaternion};
+
+const W: usize = 160;
+const H: usize = 128;
+
+/// Depth and intensity of a ray-cast scene: a wall at z = 3 with a checker of warm and cold
+/// tiles, a box face at z = 2 in front of it, a floor and a side wall (so that depth alone
+/// constrains every direction).
+fn keyframe_images(intr: &Intrinsics) -> (Vec<f32>, Vec<f32>) {
+    let mut target = vec![0.0f32; W * H];
+    let mut depth = vec![0.0f32; W * H];
+    for y in 0..H {
+        for x in 0..W {
+            let (xn, yn) = ((x as f64 + 0.5 - intr.cx) / intr.fx, (y as f64 + 0.5 - intr.cy) / intr.fy);
+            let (mut z, mut v) = (3.0, 0.0);
+            let (px, py) = (xn * 3.0, yn * 3.0);
+            let tile = ((px / 0.35).floor() as i64 + (py / 0.35).floor() as i64).rem_euclid(2);
+            v += if tile == 0 { 0.3 } else { 0.6 };
+            let (bx, by) = (xn * 2.0, yn * 2.0);
+            if (-0.5..0.1).contains(&bx) && (-0.2..0.4).contains(&by) {
+                z = 2.0;
+                v = 0.9;
+            }
+            // A floor 0.5 m below the camera (y down) and a side wall at x = −0.9 m.
+            if yn > 0.0 && 0.5 / yn < z {
+                z = 0.5 / yn;
+                v = if ((xn * z / 0.3).floor() as i64 + (z / 0.3).floor() as i64).rem_euclid(2) == 0 { 0.15 } else { 0.45 };
+            }
+            if xn < 0.0 && -0.9 / xn < z {
+                z = -0.9 / xn;
+                v = if ((yn * z / 0.25).floor() as i64 + (z / 0.25).floor() as i64).rem_euclid(2) == 0 { 0.7 } else { 0.35 };
+            }
+            target[y * W + x] = v as f32;
+            depth[y * W + x] = z as f32;
+        }
+    }
+    (target, depth)
+}
+
+fn setup() -> (GaussianMap<f32>, View) {
+    let intr = Intrinsics::from_hfov(W, H, 60.0);
+    let (target, depth_m) = keyframe_images(&intr);
+    let kf = Keyframe {
+        id: 0,
+        frame_index: 0,
+        timestamp_ns: 0,
+        camera_from_world: Pose::identity(),
+        target,
+        depth_m,
+        visible: vec![],
+        median_depth_m: 3.0,
+    };
+    let mut state = MapState::default();
+    let params = MappingParams { init_stride: 1, init_opacity: 0.95, ..Default::default() };
+    state.densify(&kf, &intr, None, &params, 0);
+    (state.map, View { intrinsics: intr, camera_from_world: Pose::identity() })
+}
+
+fn moved() -> Pose {
+    Pose::from_parts(Translation3::new(0.04, -0.025, 0.03), UnitQuaternion::from_euler_angles(0.01, -0.015, 0.008))
+}
+
+fn errors(a: &Pose, b: &Pose) -> (f64, f64) {
+    let d = a * b.inverse();
+    (d.translation.vector.norm(), d.rotation.angle().to_degrees())
+}
+
+#[test]
+fn ge_klt_tracking_recovers_a_known_motion() {
+    let (map, view) = setup();
+    let truth = moved();
+    let observed = CpuRasterizer.render(&map, &View { camera_from_world: truth, ..view });
+    let depth: Vec<f32> = observed.depth.iter().zip(&observed.opacity).map(|(d, o)| if *o > 0.5 { d / o } else { f32::NAN }).collect();
+    let ge = GeKltParams::default();
+    let frame = TrackingFrame::new(render_to_u8(&observed), depth.clone(), &ge);
+    let start = Pose::identity();
+    let (t0, r0) = errors(&start, &truth);
+    let result = track(&map, &view, &frame, &start, &TrackingParams { outer_iterations: 3, ..Default::default() }, &ge);
+    let (t, r) = errors(&result.camera_from_world, &truth);
+    assert!(result.inliers > 100 && !result.lost, "{} inliers, {:?}", result.inliers, result.stats);
+    assert!(t < 0.1 * t0 && t < 3e-3 && r < 0.1 * r0, "from {t0:.4} m {r0:.3}° to {t:.5} m {r:.4}°");
+    // Edges alone (no depth term) also converge.
+    let edges_only =
+        track(&map, &view, &frame, &start, &TrackingParams { lambda_geo: 0.0, outer_iterations: 3, ..Default::default() }, &ge);
+    let (t, r) = errors(&edges_only.camera_from_world, &truth);
+    assert!(t < 0.25 * t0 && r < 0.25 * r0, "edges only: {t:.5} m {r:.4}°");
+    // And the photometric baseline.
+    let target: Vec<f32> = observed.intensity.clone();
+    let photo = track_photometric(&map, &view, &target, &depth, &start, &PhotometricParams { iterations: 150, ..Default::default() });
+    let (t, r) = errors(&photo.camera_from_world, &truth);
+    assert!(t < 0.5 * t0 && r < 0.5 * r0, "photometric: {t:.5} m {r:.4}°");
+    let _ = Gray8::default();
+}
+
+#[test]
+fn depth_only_tracking_recovers_a_known_motion() {
+    let (map, view) = setup();
+    let truth = moved();
+    let observed = CpuRasterizer.render(&map, &View { camera_from_world: truth, ..view });
+    let depth: Vec<f32> = observed.depth.iter().zip(&observed.opacity).map(|(d, o)| if *o > 0.5 { d / o } else { f32::NAN }).collect();
+    let ge = GeKltParams::default();
+    let frame = TrackingFrame::new(render_to_u8(&observed), depth, &ge);
+    let start = Pose::identity();
+    let (t0, r0) = errors(&start, &truth);
+    let result = track(&map, &view, &frame, &start, &TrackingParams { lambda_ge_klt: 0.0, outer_iterations: 3, ..Default::default() }, &ge);
+    let (t, r) = errors(&result.camera_from_world, &truth);
+    assert!(t < 0.25 * t0 && r < 0.25 * r0, "depth only: from {t0:.4} m {r0:.3}° to {t:.5} m {r:.4}°");
+}
+
+#[test]
+fn depth_only_tracking_recovers_motion_along_the_optical_axis() {
+    let (map, view) = setup();
+    for truth in [
+        Pose::from_parts(Translation3::new(0.0, 0.0, 0.04), UnitQuaternion::identity()),
+        Pose::from_parts(Translation3::new(0.0, 0.0, -0.04), UnitQuaternion::identity()),
+    ] {
+        let observed = CpuRasterizer.render(&map, &View { camera_from_world: truth, ..view });
+        let depth: Vec<f32> = observed.depth.iter().zip(&observed.opacity).map(|(d, o)| if *o > 0.5 { d / o } else { f32::NAN }).collect();
+        let ge = GeKltParams::default();
+        let frame = TrackingFrame::new(render_to_u8(&observed), depth, &ge);
+        let result = track(
+            &map,
+            &view,
+            &frame,
+            &Pose::identity(),
+            &TrackingParams { lambda_ge_klt: 0.0, outer_iterations: 3, ..Default::default() },
+            &ge,
+        );
+        let (t, r) = errors(&result.camera_from_world, &truth);
+        eprintln!("z motion {:?}: -> {:?}", truth.translation.vector.z, result.camera_from_world.translation.vector);
+        assert!(t < 4e-3 && r < 0.1, "{t:.5} m {r:.4}°");
+    }
+}

@@ -1,0 +1,121 @@
+//! `isotherm slam`: runs PI-EAT-SLAM on a sequence folder and writes its outputs atomically
+//! (a staging folder renamed into place when complete):
+//!
+//! - `trajectory.tum`: world_from_camera at every tracked frame (NUC freezes skipped);
+//! - `keyframes.tum`: world_from_camera at the keyframes;
+//! - `map.ply`: the final Gaussian map (3DGS layout);
+//! - `renders/NNNNNN.exr`: the final map rendered at non-keyframe frames, in [0, 1];
+//! - `frames.csv`: per frame inliers, GE-KLT loss, lost / re-localised / keyframe flags;
+//! - `timing.json`: per-component milliseconds per frame, FPS, peak memory.
+
+use crate::error::{HarnessError, Result};
+use isotherm_sequence::{atomic::StagingDir, records::write_tum, GrayImageF32, Sequence, StampedPose};
+use isotherm_slam::pi_eat::{self, PiEatConfig, SlamOutput};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Options of `isotherm slam`.
+#[derive(Debug, Clone, Default)]
+pub struct SlamOptions {
+    /// Configuration file (TOML; every key optional).
+    pub config: Option<PathBuf>,
+    /// `key=value` overrides (TOML values, dotted keys).
+    pub set: Vec<String>,
+    /// Replace a non-empty output folder.
+    pub force: bool,
+    /// Also write the trajectory here.
+    pub trajectory: Option<PathBuf>,
+}
+
+fn insert_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> std::result::Result<(), String> {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().filter(|s| !s.is_empty()).ok_or_else(|| format!("empty key in {key:?}"))?;
+    let mut t = table;
+    for p in parts {
+        let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry.as_table_mut().ok_or_else(|| format!("{key}: {p} is not a table"))?;
+    }
+    t.insert(last.to_string(), value);
+    Ok(())
+}
+
+/// Loads the configuration: the file (if any), then the `--set` overrides.
+pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
+    let (path, mut table) = match &options.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| HarnessError::io(p, e))?;
+            PiEatConfig::from_toml(p, &text).map_err(|e| HarnessError::Other(e.to_string()))?;
+            (p.clone(), text.parse::<toml::Table>().map_err(|e| HarnessError::Other(format!("{}: {e}", p.display())))?)
+        }
+        None => (PathBuf::from("--set"), toml::Table::new()),
+    };
+    for s in &options.set {
+        let (key, value) = s.split_once('=').ok_or_else(|| HarnessError::Other(format!("--set {s:?}: expected KEY=VALUE")))?;
+        let value: toml::Value = format!("v = {value}")
+            .parse::<toml::Table>()
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        insert_dotted(&mut table, key.trim(), value).map_err(|m| HarnessError::Other(format!("--set: {m}")))?;
+    }
+    let text = toml::to_string(&table).map_err(|e| HarnessError::Other(e.to_string()))?;
+    PiEatConfig::from_toml(&path, &text)
+        .map_err(|e| HarnessError::Other(if options.set.is_empty() { e.to_string() } else { format!("{e} (with --set overrides)") }))
+}
+
+fn stamped(poses: &[(i64, isotherm_sequence::Pose)]) -> Vec<StampedPose> {
+    poses.iter().map(|&(timestamp_ns, pose)| StampedPose { timestamp_ns, pose }).collect()
+}
+
+fn frames_csv(output: &SlamOutput) -> String {
+    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,keyframe,gaussians\n");
+    for f in &output.frames {
+        let _ = writeln!(
+            text,
+            "{},{},{},{:.6},{},{},{},{},{}",
+            f.frame,
+            f.timestamp_ns,
+            f.inliers,
+            f.ge_klt_loss,
+            f.depth_residuals,
+            u8::from(f.lost),
+            u8::from(f.relocalised),
+            u8::from(f.keyframe),
+            f.gaussians
+        );
+    }
+    text
+}
+
+/// Writes every output of a run into `dir`.
+pub fn write_outputs(dir: &Path, output: &SlamOutput, config: &PiEatConfig) -> Result<()> {
+    write_tum(&dir.join("trajectory.tum"), &stamped(&output.trajectory))?;
+    write_tum(&dir.join("keyframes.tum"), &stamped(&output.keyframes))?;
+    isotherm_slam::ply::write(&dir.join("map.ply"), &output.map).map_err(|e| HarnessError::Other(e.to_string()))?;
+    let renders = dir.join("renders");
+    std::fs::create_dir_all(&renders).map_err(|e| HarnessError::io(&renders, e))?;
+    for (index, image) in &output.renders {
+        let exr = GrayImageF32 { width: image.width, height: image.height, data: image.data.clone() };
+        isotherm_sequence::image_io::write_exr(&renders.join(isotherm_sequence::layout::frame_file_name(*index, "exr")), &exr)?;
+    }
+    isotherm_sequence::atomic::write_file(&dir.join("frames.csv"), frames_csv(output).as_bytes())?;
+    let timing = serde_json::to_string_pretty(&output.timing).map_err(|e| HarnessError::Other(e.to_string()))?;
+    isotherm_sequence::atomic::write_file(&dir.join("timing.json"), timing.as_bytes())?;
+    let used = toml::to_string(config).map_err(|e| HarnessError::Other(e.to_string()))?;
+    isotherm_sequence::atomic::write_file(&dir.join("config.toml"), format!("# the configuration this run used\n{used}").as_bytes())?;
+    Ok(())
+}
+
+/// Runs the system and writes its outputs; returns the run.
+pub fn run(sequence_dir: &Path, out: &Path, options: &SlamOptions, progress: impl FnMut(usize, usize)) -> Result<SlamOutput> {
+    let config = load_config(options)?;
+    let sequence = Sequence::open(sequence_dir)?;
+    let staging = StagingDir::create(out, options.force)?;
+    let output = pi_eat::run(&sequence, &config, progress).map_err(|e| HarnessError::Other(format!("{}: {e}", sequence_dir.display())))?;
+    write_outputs(staging.path(), &output, &config)?;
+    staging.commit()?;
+    if let Some(path) = &options.trajectory {
+        write_tum(path, &stamped(&output.trajectory))?;
+    }
+    Ok(output)
+}
