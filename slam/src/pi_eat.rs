@@ -84,7 +84,7 @@ impl PiEatConfig {
     /// Parses a TOML configuration; errors name the file, line and key.
     pub fn from_toml(path: &std::path::Path, text: &str) -> Result<Self> {
         let config: Self = toml::from_str(text).map_err(|e| {
-            let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
             SlamError::Format {
                 path: path.to_path_buf(),
                 message: format!("{}{}", line.map(|l| format!("line {l}: ")).unwrap_or_default(), e.message()),

@@ -55,7 +55,10 @@ struct SlamTable {
 
 /// The isotherm binary that built-in systems run: `$ISOTHERM_BIN`, else this executable.
 fn isotherm_binary() -> PathBuf {
-    std::env::var_os("ISOTHERM_BIN").map(PathBuf::from).or_else(|| std::env::current_exe().ok()).unwrap_or_else(|| PathBuf::from("isotherm"))
+    std::env::var_os("ISOTHERM_BIN")
+        .map(PathBuf::from)
+        .or_else(|| std::env::current_exe().ok())
+        .unwrap_or_else(|| PathBuf::from("isotherm"))
 }
 
 fn quote(text: &str) -> String {
@@ -68,7 +71,10 @@ fn builtin_command(loaded: &LoadedScenario, table: &SlamTable) -> Result<String>
     if system != "pi-eat" {
         return Err(located(loaded, "slam.system", format!("unknown system {system:?} (known: \"pi-eat\")")));
     }
-    let mut command = format!("{} slam {{sequence}} --out {{output_dir}} --trajectory {{trajectory}} --force", quote(&isotherm_binary().to_string_lossy()));
+    let mut command = format!(
+        "{} slam {{sequence}} --out {{output_dir}} --trajectory {{trajectory}} --force",
+        quote(&isotherm_binary().to_string_lossy())
+    );
     if let Some(config) = &table.config {
         let path = loaded.base_dir.join(config);
         if !path.is_file() {

@@ -1,0 +1,108 @@
+//! `isotherm slam` end to end on a short simulated desk sequence: every output is written,
+//! the trajectory is scored against the exact ground truth, the run is byte-identical with 1
+//! and 2 threads, and a bad configuration is rejected with its file, line and key.
+
+mod common;
+use common::TempDir;
+use std::path::Path;
+use std::process::Command;
+
+const SCENARIO: &str = r#"
+name = "slam-smoke"
+seed = 5
+duration_s = 0.6
+
+[scene]
+file = "builtin:office"
+
+[trajectory]
+speed = "slow"
+
+[trajectory.xyz_shake]
+center_m = [0.5, -2.0, 1.5]
+look_at_m = [0.0, 0.0, 0.85]
+amplitude_m = [0.12, 0.04, 0.06]
+frequency_hz = [0.25, 0.2, 0.3]
+
+[camera]
+rate_hz = 30.0
+width = 320
+height = 256
+hfov_deg = 50.0
+
+[depth]
+enabled = true
+"#;
+
+fn isotherm(args: &[&str]) -> (bool, String, String) {
+    let output = Command::new(env!("CARGO_BIN_EXE_isotherm")).args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "panic: {stderr}");
+    (output.status.success(), String::from_utf8_lossy(&output.stdout).into_owned(), stderr)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn ate_rmse_m(sequence: &Path, trajectory: &Path) -> f64 {
+    let (ok, out, err) = isotherm(&["score", "--sequence", s(sequence), "--estimate", s(trajectory)]);
+    assert!(ok, "{err}");
+    let line = out.lines().find(|l| l.starts_with("ATE  trans")).expect("ATE line");
+    line.split_whitespace().nth(3).unwrap().parse().unwrap()
+}
+
+#[test]
+fn slam_writes_every_output_tracks_and_is_deterministic() {
+    let dir = TempDir::new("slam-smoke");
+    let scenario = dir.write("scenario.toml", SCENARIO);
+    let seq = dir.path().join("seq");
+    let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq), "--no-rosbag"]);
+    assert!(ok, "{err}");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let (ok, out, err) = isotherm(&["--threads", "1", "slam", s(&seq), "--out", s(&a), "--set", "output.render_every=5"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("18 frames"), "{out}");
+    for file in ["trajectory.tum", "keyframes.tum", "map.ply", "frames.csv", "timing.json", "config.toml"] {
+        assert!(a.join(file).is_file(), "{file} missing");
+    }
+    let poses = std::fs::read_to_string(a.join("trajectory.tum")).unwrap().lines().filter(|l| !l.starts_with('#')).count();
+    assert_eq!(poses, 18);
+    let renders = std::fs::read_dir(a.join("renders")).unwrap().count();
+    assert!(renders >= 2, "{renders} renders");
+    let timing: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(a.join("timing.json")).unwrap()).unwrap();
+    for key in ["fps", "preprocessing_ms", "tracking_ms", "mapping_ms", "smoothing_ms", "peak_memory_mib"] {
+        assert!(timing[key].as_f64().is_some_and(|v| v >= 0.0), "{key}: {timing}");
+    }
+    assert!(timing["peak_memory_mib"].as_f64().unwrap() > 1.0);
+    let map = isotherm(&["map-info", s(&a.join("map.ply"))]);
+    assert!(map.0, "{}", map.2);
+    // 0.6 s of slow shake (about 3 cm of motion): tracked to well under a centimetre.
+    let ate = ate_rmse_m(&seq, &a.join("trajectory.tum"));
+    assert!(ate < 0.01, "ATE {ate} m");
+    let (ok, _, err) = isotherm(&["--threads", "2", "slam", s(&seq), "--out", s(&b), "--set", "output.render_every=5"]);
+    assert!(ok, "{err}");
+    for file in ["trajectory.tum", "keyframes.tum", "map.ply", "frames.csv"] {
+        assert_eq!(std::fs::read(a.join(file)).unwrap(), std::fs::read(b.join(file)).unwrap(), "{file} differs between 1 and 2 threads");
+    }
+    // An existing output is not replaced without --force.
+    let (ok, _, err) = isotherm(&["slam", s(&seq), "--out", s(&a)]);
+    assert!(!ok && err.contains("exists"), "{err}");
+}
+
+#[test]
+fn bad_configurations_name_the_file_line_and_key() {
+    let dir = TempDir::new("slam-config");
+    let missing = dir.path().join("no-sequence");
+    let cfg = dir.write("slam.toml", "[tracking]\nlambda_geo = 10.0\nlamda_ge_klt = 1.0\n");
+    let (ok, _, err) = isotherm(&["slam", s(&missing), "--out", s(&dir.path().join("o")), "--config", s(&cfg)]);
+    assert!(!ok && err.contains("slam.toml") && err.contains("line 3") && err.contains("lamda_ge_klt"), "{err}");
+    let cfg = dir.write("range.toml", "[ge_klt]\ntau_dist_px = -2.0\n");
+    let (ok, _, err) = isotherm(&["slam", s(&missing), "--out", s(&dir.path().join("o")), "--config", s(&cfg)]);
+    assert!(!ok && err.contains("ge_klt.tau_dist_px"), "{err}");
+    let (ok, _, err) = isotherm(&["slam", s(&missing), "--out", s(&dir.path().join("o")), "--set", "keyframes.window=0"]);
+    assert!(!ok && err.contains("keyframes.window"), "{err}");
+    let (ok, _, err) = isotherm(&["slam", s(&missing), "--out", s(&dir.path().join("o"))]);
+    assert!(!ok && err.contains("no-sequence"), "{err}");
+    assert!(!dir.path().join("o").exists());
+}
