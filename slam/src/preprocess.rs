@@ -4,7 +4,7 @@
 //!    T = B / ln(R / (S − O) + F);
 //! 2. Stefan–Boltzmann radiance L = εσT⁴ (Eq. 4); ε and σ cancel in step 3, so L ∝ T⁴;
 //! 3. radiance min–max to 8 bits, I = (L − L_min)/(L_max − L_min)·255 (Eq. 5);
-//! 4. CLAHE, then the bilateral filter (following [20] of the paper).
+//! 4. CLAHE, then the bilateral filter (following ref. 20 of the paper).
 //!
 //! The ablation baseline ([`Rescaling::MinMaxCounts`]) applies step 3 to the counts directly.
 //! L_min and L_max are taken at the `clip_fraction` and 1 − `clip_fraction` quantiles so that
@@ -23,7 +23,7 @@ use isotherm_sequence::Radiometry;
 pub enum Rescaling {
     /// Stefan–Boltzmann rescaling (Eqs. 4–5).
     StefanBoltzmann,
-    /// Linear min–max of the raw counts ([8] of the paper).
+    /// Linear min–max of the raw counts (ref. 8 of the paper).
     MinMaxCounts,
 }
 

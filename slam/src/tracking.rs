@@ -8,7 +8,7 @@
 //! p_rend is back-projected to a world point X (a point of the map's surface). Under a pose T
 //! that point re-projects to π(T·X); the residual e = p_gt − π(T·X) is then a smooth function
 //! of T, equal to p_gt − p_rend at T = T₀, with the analytic Jacobian
-//! ∂e/∂δ = −∂π/∂P·[I | −[P]×] for T ← exp(δ)·T. This keeps the matches fixed during a
+//! ∂e/∂δ = −∂π/∂P·\[I | −\[P\]×\] for T ← exp(δ)·T. This keeps the matches fixed during a
 //! Gauss–Newton solve (no re-rendering per step, where the rasterizer would be differentiated
 //! through the Canny/KLT matching, which is not differentiable); an outer loop re-renders
 //! and re-matches at the new estimate.

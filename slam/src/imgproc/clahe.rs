@@ -10,7 +10,7 @@
 use super::{reflect_101, saturate_u8, Gray8};
 use rayon::prelude::*;
 
-/// CLAHE parameters (OpenCV's defaults are clip 40, 8 × 8 tiles; [20] of the paper and most
+/// CLAHE parameters (OpenCV's defaults are clip 40, 8 × 8 tiles; ref. 20 of the paper and most
 /// thermal pipelines use clip 2).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
