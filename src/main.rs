@@ -129,6 +129,9 @@ enum Command {
         /// Folder of renders (`NNNNNN.png|exr`, frame index) to score with PSNR/SSIM.
         #[arg(long)]
         renders: Option<PathBuf>,
+        /// Reference of the renders: `radiance` (min–max normalised) or `pi-eat-preprocessed`.
+        #[arg(long, default_value = "radiance", value_parser = parse_render_reference)]
+        render_reference: isotherm::evaluation::RenderReference,
         /// Write the full score as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -346,6 +349,14 @@ fn image_op(op: ImageOp) -> Result<()> {
     Ok(())
 }
 
+fn parse_render_reference(text: &str) -> Result<isotherm::evaluation::RenderReference, String> {
+    match text {
+        "radiance" => Ok(isotherm::evaluation::RenderReference::Radiance),
+        "pi-eat-preprocessed" => Ok(isotherm::evaluation::RenderReference::PiEatPreprocessed),
+        other => Err(format!("unknown reference {other:?} (expected radiance or pi-eat-preprocessed)")),
+    }
+}
+
 fn main() {
     if let Err(error) = run() {
         eprintln!("error: {error:#}");
@@ -471,9 +482,11 @@ fn run() -> Result<()> {
             all_pairs,
             pairs_from_estimate,
             renders,
+            render_reference,
             json,
         } => {
             let protocol = isotherm::evaluation::Protocol {
+                render_reference,
                 alignment: align,
                 align_first_n,
                 rpe: rpe_deltas

@@ -27,7 +27,7 @@ pub fn score_files(
                 if !renders.is_dir() {
                     return Err(HarnessError::io(renders, std::io::Error::new(std::io::ErrorKind::NotFound, "renders folder not found")));
                 }
-                result.images = image_metrics::score_renders(&sequence, renders)?;
+                result.images = image_metrics::score_renders(&sequence, renders, protocol.render_reference)?;
             }
             Ok(result)
         }

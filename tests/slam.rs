@@ -80,6 +80,22 @@ fn slam_writes_every_output_tracks_and_is_deterministic() {
     // 0.6 s of slow shake (about 3 cm of motion): tracked to well under a centimetre.
     let ate = ate_rmse_m(&seq, &a.join("trajectory.tum"));
     assert!(ate < 0.01, "ATE {ate} m");
+    // Novel views against the identically preprocessed ground truth score well above noise.
+    let (ok, out, err) = isotherm(&[
+        "score",
+        "--sequence",
+        s(&seq),
+        "--estimate",
+        s(&a.join("trajectory.tum")),
+        "--renders",
+        s(&a.join("renders")),
+        "--render-reference",
+        "pi-eat-preprocessed",
+    ]);
+    assert!(ok, "{err}");
+    let line = out.lines().find(|l| l.starts_with("renders:")).expect("renders line");
+    let psnr: f64 = line.split("PSNR ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!(psnr > 18.0, "{line}");
     let (ok, _, err) = isotherm(&["--threads", "2", "slam", s(&seq), "--out", s(&b), "--set", "output.render_every=5"]);
     assert!(ok, "{err}");
     for file in ["trajectory.tum", "keyframes.tum", "map.ply", "frames.csv"] {

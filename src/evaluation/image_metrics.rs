@@ -97,6 +97,21 @@ pub struct ImageScores {
     pub renders: Vec<RenderScore>,
 }
 
+/// Ground-truth radiance as PI-EAT-SLAM sees a frame: counts = offset + gain·L (the
+/// calibration's linear response, no noise or FPN), undistorted, then its default
+/// preprocessing; in [0, 1].
+pub fn pi_eat_preprocessed(sequence: &Sequence, radiance: &GrayImageF32) -> GrayImageF32 {
+    let thermal = &sequence.calibration.cam0.thermal;
+    let counts = isotherm_slam::preprocess::Counts {
+        width: radiance.width,
+        height: radiance.height,
+        data: radiance.data.iter().map(|&l| (thermal.counts_offset + thermal.counts_per_radiance * f64::from(l)) as f32).collect(),
+    };
+    let undistorted = isotherm_slam::undistort::Undistorter::new(&sequence.calibration.cam0).bilinear(&counts);
+    let image = isotherm_slam::preprocess::preprocess(&undistorted, &thermal.radiometry, &Default::default());
+    GrayImageF32 { width: image.width, height: image.height, data: image.data.iter().map(|&v| f32::from(v) / 255.0).collect() }
+}
+
 /// Normalises the reference to [0, 1] and fits `render` to it with a gain and an offset.
 pub fn normalise_pair(render: &GrayImageF32, reference: &GrayImageF32) -> (Vec<f64>, Vec<f64>) {
     let r: Vec<f64> = reference.data.iter().map(|&v| f64::from(v)).collect();
@@ -114,7 +129,11 @@ pub fn normalise_pair(render: &GrayImageF32, reference: &GrayImageF32) -> (Vec<f
 }
 
 /// Scores every `renders/NNNNNN.{png,exr}` (frame index in the name) against the ground-truth radiance.
-pub fn score_renders(sequence: &Sequence, renders_dir: &Path) -> Result<Option<ImageScores>> {
+pub fn score_renders(
+    sequence: &Sequence,
+    renders_dir: &Path,
+    reference_kind: crate::evaluation::RenderReference,
+) -> Result<Option<ImageScores>> {
     let Ok(entries) = std::fs::read_dir(renders_dir) else { return Ok(None) };
     let mut files: Vec<_> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
     files.sort();
@@ -132,7 +151,10 @@ pub fn score_renders(sequence: &Sequence, renders_dir: &Path) -> Result<Option<I
             }
             _ => continue,
         };
-        let reference = sequence.groundtruth_image(layout::GT_RADIANCE_DIR, frame)?;
+        let mut reference = sequence.groundtruth_image(layout::GT_RADIANCE_DIR, frame)?;
+        if reference_kind == crate::evaluation::RenderReference::PiEatPreprocessed {
+            reference = pi_eat_preprocessed(sequence, &reference);
+        }
         if (render.width, render.height) != (reference.width, reference.height) {
             return Err(HarnessError::Other(format!(
                 "{}: render is {}×{}, the frame is {}×{}",

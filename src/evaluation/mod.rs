@@ -58,6 +58,22 @@ pub struct Protocol {
     /// An estimate ending more than this before the last frame has failed, s.
     #[serde(default = "default_end_gap")]
     pub max_end_gap_s: f64,
+    /// What renders are compared with.
+    #[serde(default)]
+    pub render_reference: RenderReference,
+}
+
+/// The reference image of a render's PSNR/SSIM.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RenderReference {
+    /// The ground-truth radiance, min–max normalised (any system's intensity space).
+    #[default]
+    Radiance,
+    /// The ground-truth radiance turned into counts with the calibration's linear response
+    /// and put through PI-EAT-SLAM's default preprocessing (S-B rescaling, CLAHE, bilateral),
+    /// the space PI-EAT-SLAM's map lives in (the paper's novel-view protocol).
+    PiEatPreprocessed,
 }
 
 fn protocol_version() -> u32 {
@@ -84,6 +100,7 @@ impl Default for Protocol {
             rpe_pairs: PairMode::Consecutive,
             rpe_pairs_from: PairsFrom::Reference,
             max_end_gap_s: default_end_gap(),
+            render_reference: RenderReference::Radiance,
         }
     }
 }

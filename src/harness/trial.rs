@@ -161,7 +161,7 @@ fn execute(spec: &TrialSpec, system: Option<&SlamConfig>, cache: &Cache, trial: 
     let sequence = Sequence::open(&sequence_dir)?;
     let groundtruth = GroundTruth::from_sequence(&sequence)?;
     let mut result = score(&groundtruth, &estimate, &inv.trajectory, protocol)?;
-    result.images = image_metrics::score_renders(&sequence, &inv.output_dir.join("renders"))?;
+    result.images = image_metrics::score_renders(&sequence, &inv.output_dir.join("renders"), protocol.render_reference)?;
     let failed = result.failed.clone();
     trial.score = Some(result);
     Ok(failed.map_or(TrialOutcome::Scored, TrialOutcome::Failed))

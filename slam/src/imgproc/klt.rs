@@ -100,8 +100,12 @@ fn scharr(image: &Image<f32>) -> (Image<f32>, Image<f32>) {
 #[inline]
 fn bilinear(image: &Image<f32>, x0: isize, y0: isize, wts: [f32; 4]) -> f32 {
     let (w, h) = (image.width, image.height);
-    let (xa, xb) = (reflect_101(x0, w), reflect_101(x0 + 1, w));
-    let (ya, yb) = (reflect_101(y0, h) * w, reflect_101(y0 + 1, h) * w);
+    // Inside the image (the usual case) the reflections are the identity.
+    let (xa, xb, ya, yb) = if x0 >= 0 && y0 >= 0 && (x0 as usize) + 1 < w && (y0 as usize) + 1 < h {
+        (x0 as usize, x0 as usize + 1, y0 as usize * w, (y0 as usize + 1) * w)
+    } else {
+        (reflect_101(x0, w), reflect_101(x0 + 1, w), reflect_101(y0, h) * w, reflect_101(y0 + 1, h) * w)
+    };
     wts[0] * image.data[ya + xa] + wts[1] * image.data[ya + xb] + wts[2] * image.data[yb + xa] + wts[3] * image.data[yb + xb]
 }
 
