@@ -103,7 +103,7 @@ impl Default for TrackingParams {
             min_inliers: 30,
             edge_residual: EdgeResidual::PointToLine,
             min_opacity: 0.95,
-            max_jump_m: 0.1,
+            max_jump_m: 0.03,
             max_jump_deg: 5.0,
         }
     }
