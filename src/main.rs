@@ -148,6 +148,17 @@ enum Command {
         /// PLY file.
         map: PathBuf,
     },
+    /// Measure PI-EAT-SLAM per component on a sequence (median of several runs).
+    BenchSlam {
+        /// Sequence folder.
+        sequence: PathBuf,
+        /// Runs (median reported).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Configuration overrides KEY=VALUE.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Measure the rasterizer: forward and forward + backward, 10k/50k/200k Gaussians.
     BenchRasterizer {
         /// Runs per configuration (median reported).
@@ -548,6 +559,11 @@ fn run() -> Result<()> {
         Command::MapInfo { map } => {
             let m: isotherm_slam::GaussianMap<f32> = isotherm_slam::ply::read(&map)?;
             println!("{}", isotherm::bench_raster::map_summary(&m));
+        }
+        Command::BenchSlam { sequence, runs, set } => {
+            anyhow::ensure!(runs >= 1, "--runs must be at least 1");
+            let options = isotherm::slam_cli::SlamOptions { set, ..Default::default() };
+            print!("{}", isotherm::slam_cli::bench(&sequence, &options, runs)?);
         }
         Command::BenchRasterizer { runs, counts, scenes } => {
             anyhow::ensure!(runs >= 1, "--runs must be at least 1");

@@ -119,3 +119,42 @@ pub fn run(sequence_dir: &Path, out: &Path, options: &SlamOptions, progress: imp
     }
     Ok(output)
 }
+
+/// A column of [`pi_eat::Timing`].
+type Field<'a> = &'a dyn Fn(&pi_eat::Timing) -> f64;
+
+/// `isotherm bench-slam`: runs the system `runs` times and prints a Markdown table of the
+/// per-component milliseconds per frame (median over runs) and FPS, with every run's figure.
+pub fn bench(sequence_dir: &Path, options: &SlamOptions, runs: usize) -> Result<String> {
+    let config = load_config(options)?;
+    let sequence = Sequence::open(sequence_dir)?;
+    let mut timings = Vec::new();
+    for _ in 0..runs {
+        let output =
+            pi_eat::run(&sequence, &config, |_, _| {}).map_err(|e| HarnessError::Other(format!("{}: {e}", sequence_dir.display())))?;
+        timings.push(output.timing);
+    }
+    let median = |f: Field| {
+        let mut v: Vec<f64> = timings.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        (v[v.len() / 2], v.iter().map(|x| format!("{x:.1}")).collect::<Vec<_>>().join(", "))
+    };
+    let rows: [(&str, Field); 9] = [
+        ("loading + undistortion (ms/frame)", &|t| t.load_ms),
+        ("preprocessing: S-B, CLAHE, bilateral (ms/frame)", &|t| t.preprocessing_ms),
+        ("tracking: renders, GE-KLT, pose solve (ms/frame)", &|t| t.tracking_ms),
+        ("keyframing, densify, prune (ms/frame)", &|t| t.keyframing_ms),
+        ("mapping thread busy (ms/frame, alongside)", &|t| t.mapping_ms),
+        ("  of which edge-aware smoothing (ms/frame)", &|t| t.smoothing_ms),
+        ("waiting for the mapper (ms/frame)", &|t| t.mapping_wait_ms),
+        ("whole system (FPS)", &|t| t.fps),
+        ("peak memory (MiB)", &|t| t.peak_memory_mib),
+    ];
+    let frames = timings.first().map_or(0, |t| t.frames);
+    let mut out = format!("| component ({frames} frames, median of {runs}) | median | runs |\n|---|---|---|\n");
+    for (name, f) in rows {
+        let (m, all) = median(f);
+        let _ = writeln!(out, "| {name} | {m:.1} | {all} |");
+    }
+    Ok(out)
+}
