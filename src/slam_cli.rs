@@ -27,18 +27,6 @@ pub struct SlamOptions {
     pub trajectory: Option<PathBuf>,
 }
 
-fn insert_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> std::result::Result<(), String> {
-    let mut parts: Vec<&str> = key.split('.').collect();
-    let last = parts.pop().filter(|s| !s.is_empty()).ok_or_else(|| format!("empty key in {key:?}"))?;
-    let mut t = table;
-    for p in parts {
-        let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        t = entry.as_table_mut().ok_or_else(|| format!("{key}: {p} is not a table"))?;
-    }
-    t.insert(last.to_string(), value);
-    Ok(())
-}
-
 /// Loads the configuration: the file (if any), then the `--set` overrides.
 pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
     let (path, mut table) = match &options.config {
@@ -56,7 +44,7 @@ pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
             .ok()
             .and_then(|mut t| t.remove("v"))
             .unwrap_or_else(|| toml::Value::String(value.to_string()));
-        insert_dotted(&mut table, key.trim(), value).map_err(|m| HarnessError::Other(format!("--set: {m}")))?;
+        crate::harness::sweep::set_dotted(&mut table, key.trim(), value).map_err(|m| HarnessError::Other(format!("--set {key}: {m}")))?;
     }
     let text = toml::to_string(&table).map_err(|e| HarnessError::Other(e.to_string()))?;
     PiEatConfig::from_toml(&path, &text)

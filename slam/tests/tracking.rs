@@ -5,7 +5,6 @@
 
 use isotherm_sequence::Pose;
 use isotherm_slam::ge_klt::GeKltParams;
-use isotherm_slam::imgproc::Gray8;
 use isotherm_slam::mapping::{Keyframe, MapState, MappingParams};
 use isotherm_slam::photometric::{track_photometric, PhotometricParams};
 use isotherm_slam::rasterizer::{CpuRasterizer, Rasterizer};
@@ -73,6 +72,14 @@ fn moved() -> Pose {
     Pose::from_parts(Translation3::new(0.04, -0.025, 0.03), UnitQuaternion::from_euler_angles(0.01, -0.015, 0.008))
 }
 
+/// The frame the camera sees from `truth`: the map's own render and its depth.
+fn observe(map: &GaussianMap<f32>, view: &View, truth: &Pose) -> (Vec<f32>, TrackingFrame) {
+    let observed = CpuRasterizer.render(map, &View { camera_from_world: *truth, ..*view });
+    let depth: Vec<f32> = observed.depth.iter().zip(&observed.opacity).map(|(d, o)| if *o > 0.5 { d / o } else { f32::NAN }).collect();
+    let frame = TrackingFrame::new(render_to_u8(&observed), depth, &GeKltParams::default());
+    (observed.intensity, frame)
+}
+
 fn errors(a: &Pose, b: &Pose) -> (f64, f64) {
     let d = a * b.inverse();
     (d.translation.vector.norm(), d.rotation.angle().to_degrees())
@@ -82,10 +89,8 @@ fn errors(a: &Pose, b: &Pose) -> (f64, f64) {
 fn ge_klt_tracking_recovers_a_known_motion() {
     let (map, view) = setup();
     let truth = moved();
-    let observed = CpuRasterizer.render(&map, &View { camera_from_world: truth, ..view });
-    let depth: Vec<f32> = observed.depth.iter().zip(&observed.opacity).map(|(d, o)| if *o > 0.5 { d / o } else { f32::NAN }).collect();
+    let (target, frame) = observe(&map, &view, &truth);
     let ge = GeKltParams::default();
-    let frame = TrackingFrame::new(render_to_u8(&observed), depth.clone(), &ge);
     let start = Pose::identity();
     let (t0, r0) = errors(&start, &truth);
     let result = track(&map, &view, &frame, &start, &TrackingParams { outer_iterations: 3, ..Default::default() }, &ge);
@@ -98,21 +103,18 @@ fn ge_klt_tracking_recovers_a_known_motion() {
     let (t, r) = errors(&edges_only.camera_from_world, &truth);
     assert!(t < 0.25 * t0 && r < 0.25 * r0, "edges only: {t:.5} m {r:.4}°");
     // And the photometric baseline.
-    let target: Vec<f32> = observed.intensity.clone();
-    let photo = track_photometric(&map, &view, &target, &depth, &start, &PhotometricParams { iterations: 150, ..Default::default() });
+    let photo =
+        track_photometric(&map, &view, &target, &frame.depth_m, &start, &PhotometricParams { iterations: 150, ..Default::default() });
     let (t, r) = errors(&photo.camera_from_world, &truth);
     assert!(t < 0.5 * t0 && r < 0.5 * r0, "photometric: {t:.5} m {r:.4}°");
-    let _ = Gray8::default();
 }
 
 #[test]
 fn depth_only_tracking_recovers_a_known_motion() {
     let (map, view) = setup();
     let truth = moved();
-    let observed = CpuRasterizer.render(&map, &View { camera_from_world: truth, ..view });
-    let depth: Vec<f32> = observed.depth.iter().zip(&observed.opacity).map(|(d, o)| if *o > 0.5 { d / o } else { f32::NAN }).collect();
+    let (_, frame) = observe(&map, &view, &truth);
     let ge = GeKltParams::default();
-    let frame = TrackingFrame::new(render_to_u8(&observed), depth, &ge);
     let start = Pose::identity();
     let (t0, r0) = errors(&start, &truth);
     let result = track(&map, &view, &frame, &start, &TrackingParams { lambda_ge_klt: 0.0, outer_iterations: 3, ..Default::default() }, &ge);
@@ -127,10 +129,8 @@ fn depth_only_tracking_recovers_motion_along_the_optical_axis() {
         Pose::from_parts(Translation3::new(0.0, 0.0, 0.04), UnitQuaternion::identity()),
         Pose::from_parts(Translation3::new(0.0, 0.0, -0.04), UnitQuaternion::identity()),
     ] {
-        let observed = CpuRasterizer.render(&map, &View { camera_from_world: truth, ..view });
-        let depth: Vec<f32> = observed.depth.iter().zip(&observed.opacity).map(|(d, o)| if *o > 0.5 { d / o } else { f32::NAN }).collect();
+        let (_, frame) = observe(&map, &view, &truth);
         let ge = GeKltParams::default();
-        let frame = TrackingFrame::new(render_to_u8(&observed), depth, &ge);
         let result = track(
             &map,
             &view,

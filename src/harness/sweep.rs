@@ -32,7 +32,8 @@ pub fn parse_set(text: &str) -> Result<(String, Vec<toml::Value>)> {
     Ok((key.to_owned(), parsed))
 }
 
-fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> std::result::Result<(), String> {
+/// Sets `a.b.c = value` in a TOML table, creating the intermediate tables.
+pub fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> std::result::Result<(), String> {
     let mut parts: Vec<&str> = key.split('.').collect();
     let last = parts.pop().filter(|l| !l.is_empty()).ok_or("empty key")?;
     let mut current = table;
