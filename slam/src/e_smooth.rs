@@ -111,7 +111,7 @@ mod tests {
         let l = edge_aware_smoothness(&[0.0, 1.0, 0.0, 0.0], 2, 2, &[0.0; 4], 1.0, &mut g);
         assert!((l - 0.25).abs() < 1e-12);
         // With w = 0.5 on the bright pixel its own two terms count half: (2·0.5 + 2)/16.
-        let l = edge_aware_smoothness(&[0.0, 1.0, 0.0, 0.0], 2, 2, &[0.0, 0.5, 0.0, 0.0], 1.0, &mut vec![0.0; 4]);
+        let l = edge_aware_smoothness(&[0.0, 1.0, 0.0, 0.0], 2, 2, &[0.0, 0.5, 0.0, 0.0], 1.0, &mut [0.0; 4]);
         assert!((l - 3.0 / 16.0).abs() < 1e-12);
         // Gradient against central differences on a random-ish image (away from kinks).
         let (w, h) = (5, 4);

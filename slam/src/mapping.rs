@@ -412,7 +412,7 @@ mod tests {
         let render = |s: &MapState| CpuRasterizer.render(&s.map, &View { intrinsics: intr, camera_from_world: Pose::identity() });
         let l1 = |r: &Render<f32>| r.intensity.iter().zip(&target).map(|(a, b)| f64::from((a - b).abs())).sum::<f64>() / n as f64;
         let before = l1(&render(&state));
-        state.optimise(std::slice::from_ref(&kf), &[kf.clone()], &intr, 60, &params, 1);
+        state.optimise(std::slice::from_ref(&kf), std::slice::from_ref(&kf), &intr, 60, &params, 1);
         let after = render(&state);
         assert!(l1(&after) < 0.5 * before, "{before} -> {}", l1(&after));
         // A second densify where the map is already opaque adds nothing there.
