@@ -320,7 +320,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
             let last = poses[poses.len() - 1];
             let moving = poses.len() >= 2 && !out.frames.last().is_some_and(|f| f.lost);
             let prediction = if moving { last * poses[poses.len() - 2].inverse() * last } else { last };
-            let tracked = track_frame(&snapshot, &view, &obs, &prediction, &last, &config, &window, &mut log);
+            let tracked = track_frame(moving, &snapshot, &view, &obs, &prediction, &last, &config, &window, &mut log);
             timing.tracking_ms += t2.elapsed().as_secs_f64() * 1e3;
             tracked
         };
@@ -427,11 +427,13 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
 
 /// Tracks one frame from the constant-velocity prediction. A result with too few inliers, or
 /// one that jumps further from its starting point than `max_jump_m` / `max_jump_deg` (a
-/// diverged solve), is rejected; re-localisation then starts from the previous pose and from
+/// diverged solve; five times that when the prediction has no velocity, at the first frame
+/// and after a lost one), is rejected; re-localisation then starts from the previous pose and from
 /// the newest keyframes, keeping the accepted result with the most inliers. A frame nothing
 /// accepts is lost and keeps the previous pose.
 #[allow(clippy::too_many_arguments)]
 fn track_frame(
+    moving: bool,
     map: &GaussianMap<f32>,
     view: &View,
     obs: &Observation,
@@ -450,8 +452,9 @@ fn track_frame(
             (r.camera_from_world, r.pixels, 0.0, r.lost, 0)
         };
         let jump = pose * initial.inverse();
-        let diverged = !(jump.translation.vector.norm() <= config.tracking.max_jump_m
-            && jump.rotation.angle().to_degrees() <= config.tracking.max_jump_deg);
+        let allowance = if moving && initial == prediction { 1.0 } else { 5.0 };
+        let diverged = !(jump.translation.vector.norm() <= allowance * config.tracking.max_jump_m
+            && jump.rotation.angle().to_degrees() <= allowance * config.tracking.max_jump_deg);
         (pose, inliers, loss, lost || diverged, depth)
     };
     let (mut pose, mut inliers, mut loss, mut lost, mut depth) = attempt(prediction);
