@@ -61,10 +61,6 @@ fn isotherm_binary() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("isotherm"))
 }
 
-fn quote(text: &str) -> String {
-    format!("'{}'", text.replace('\'', r"'\''"))
-}
-
 /// The command template of a built-in system.
 fn builtin_command(loaded: &LoadedScenario, table: &SlamTable) -> Result<String> {
     let system = table.system.as_deref().unwrap_or_default();
@@ -73,20 +69,20 @@ fn builtin_command(loaded: &LoadedScenario, table: &SlamTable) -> Result<String>
     }
     let mut command = format!(
         "{} slam {{sequence}} --out {{output_dir}} --trajectory {{trajectory}} --force",
-        quote(&isotherm_binary().to_string_lossy())
+        super::system::shell_quote(&isotherm_binary().to_string_lossy())
     );
     if let Some(config) = &table.config {
         let path = loaded.base_dir.join(config);
         if !path.is_file() {
             return Err(located(loaded, "slam.config", format!("{} does not exist", path.display())));
         }
-        command += &format!(" --config {}", quote(&path.to_string_lossy()));
+        command += &format!(" --config {}", super::system::shell_quote(&path.to_string_lossy()));
     }
     for s in &table.set {
         if !s.contains('=') || s.contains(['{', '}']) {
             return Err(located(loaded, "slam.set", format!("{s:?}: expected \"key=value\"")));
         }
-        command += &format!(" --set {}", quote(s));
+        command += &format!(" --set {}", super::system::shell_quote(s));
     }
     Ok(command)
 }

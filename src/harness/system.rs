@@ -39,7 +39,8 @@ pub enum SystemOutcome {
     TimedOut(f64),
 }
 
-fn shell_quote(text: &str) -> String {
+/// Single-quotes `text` for `sh -c`.
+pub(crate) fn shell_quote(text: &str) -> String {
     format!("'{}'", text.replace('\'', r"'\''"))
 }
 
