@@ -56,11 +56,11 @@ fn stamped(poses: &[(i64, isotherm_sequence::Pose)]) -> Vec<StampedPose> {
 }
 
 fn frames_csv(output: &SlamOutput) -> String {
-    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,keyframe,gaussians\n");
+    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians\n");
     for f in &output.frames {
         let _ = writeln!(
             text,
-            "{},{},{},{:.6},{},{},{},{},{}",
+            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{}",
             f.frame,
             f.timestamp_ns,
             f.inliers,
@@ -68,6 +68,9 @@ fn frames_csv(output: &SlamOutput) -> String {
             f.depth_residuals,
             u8::from(f.lost),
             u8::from(f.relocalised),
+            f.first_inliers,
+            f.first_jump_m,
+            f.first_jump_deg,
             u8::from(f.keyframe),
             f.gaussians
         );

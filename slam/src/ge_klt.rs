@@ -30,7 +30,7 @@ pub struct GeKltParams {
 
 impl Default for GeKltParams {
     fn default() -> Self {
-        Self { tau_dist_px: 25.0, tau_angle_deg: 45.0, canny: CannyParams::default(), klt: KltParams::default(), max_points: 1500 }
+        Self { tau_dist_px: 25.0, tau_angle_deg: 45.0, canny: CannyParams::default(), klt: KltParams::default(), max_points: 600 }
     }
 }
 

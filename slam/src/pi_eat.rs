@@ -62,6 +62,8 @@ impl Default for OutputParams {
 pub struct PiEatConfig {
     /// Seed of mapping's random keyframe choice.
     pub seed: u64,
+    /// Process only the first n frames of the sequence (0: all).
+    pub max_frames: usize,
     /// §IV.A.
     pub preprocess: PreprocessParams,
     /// §IV.B matching.
@@ -155,6 +157,12 @@ pub struct FrameLog {
     pub lost: bool,
     /// Re-localised from a keyframe.
     pub relocalised: bool,
+    /// How far the first solve (from the prediction) moved the pose, m.
+    pub first_jump_m: f64,
+    /// … and rotated it, degrees.
+    pub first_jump_deg: f64,
+    /// GE-KLT inliers of the first solve.
+    pub first_inliers: usize,
     /// Became a keyframe.
     pub keyframe: bool,
     /// Gaussians in the map.
@@ -273,8 +281,8 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
     };
     let mut poses: Vec<Pose> = Vec::new(); // camera_from_world of tracked frames
     let mut render_requests: Vec<(usize, Pose)> = Vec::new();
-    let total = sequence.frames.len();
-    for (n, frame) in sequence.frames.iter().enumerate() {
+    let total = if config.max_frames == 0 { sequence.frames.len() } else { config.max_frames.min(sequence.frames.len()) };
+    for (n, frame) in sequence.frames.iter().take(total).enumerate() {
         progress(n, total);
         if frame.nuc {
             continue;
@@ -311,6 +319,9 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
             depth_residuals: 0,
             lost: false,
             relocalised: false,
+            first_jump_m: 0.0,
+            first_jump_deg: 0.0,
+            first_inliers: 0,
             keyframe: false,
             gaussians: snapshot.len(),
         };
@@ -443,7 +454,7 @@ fn track_frame(
     window: &[Arc<Keyframe>],
     log: &mut FrameLog,
 ) -> Pose {
-    let attempt = |initial: &Pose| -> (Pose, usize, f64, bool, usize) {
+    let attempt = |initial: &Pose| -> (Pose, usize, f64, bool, usize, [f64; 2]) {
         let (pose, inliers, loss, lost, depth) = if config.ablation.ge_klt {
             let r = track(map, view, &obs.tracking, initial, &config.tracking, &config.ge_klt);
             (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals)
@@ -455,14 +466,16 @@ fn track_frame(
         let allowance = if moving && initial == prediction { 1.0 } else { 5.0 };
         let diverged = !(jump.translation.vector.norm() <= allowance * config.tracking.max_jump_m
             && jump.rotation.angle().to_degrees() <= allowance * config.tracking.max_jump_deg);
-        (pose, inliers, loss, lost || diverged, depth)
+        (pose, inliers, loss, lost || diverged, depth, [jump.translation.vector.norm(), jump.rotation.angle().to_degrees()])
     };
-    let (mut pose, mut inliers, mut loss, mut lost, mut depth) = attempt(prediction);
+    let (mut pose, mut inliers, mut loss, mut lost, mut depth, jump) = attempt(prediction);
+    [log.first_jump_m, log.first_jump_deg] = jump;
+    log.first_inliers = inliers;
     if lost {
         let starts = std::iter::once(*previous).chain(window.iter().rev().take(3).map(|k| k.camera_from_world));
         let mut best: Option<(Pose, usize, f64, usize)> = None;
         for start in starts {
-            let (p, i, l, still_lost, d) = attempt(&start);
+            let (p, i, l, still_lost, d, _) = attempt(&start);
             if !still_lost && best.as_ref().is_none_or(|b| i > b.1) {
                 best = Some((p, i, l, d));
             }

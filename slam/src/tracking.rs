@@ -71,6 +71,10 @@ pub struct TrackingParams {
     pub gauss_newton_iterations: usize,
     /// Stop a round when the step is below this (m and rad).
     pub convergence: f64,
+    /// Skip the remaining render-and-match rounds once a round moved the pose less than this, m …
+    pub round_convergence_m: f64,
+    /// … and rotated it less than this, degrees.
+    pub round_convergence_deg: f64,
     /// Every n-th pixel (in x and y) contributes a depth residual.
     pub depth_stride: usize,
     /// Huber threshold of the edge residual, px.
@@ -97,6 +101,8 @@ impl Default for TrackingParams {
             outer_iterations: 3,
             gauss_newton_iterations: 8,
             convergence: 1e-6,
+            round_convergence_m: 5e-4,
+            round_convergence_deg: 0.02,
             depth_stride: 4,
             huber_px: 2.0,
             depth_gate_m: 0.1,
@@ -340,6 +346,7 @@ pub fn track(
     let mut result =
         TrackResult { camera_from_world: pose, inliers: 0, stats: MatchStats::default(), ge_klt_loss: 0.0, depth_residuals: 0, lost: true };
     for _ in 0..params.outer_iterations.max(1) {
+        let round_start = pose;
         let view0 = View { camera_from_world: pose, ..*view };
         let render = CpuRasterizer.render(map, &view0);
         let mut rendered = EdgeImage::new(render_to_u8(&render), ge);
@@ -371,6 +378,12 @@ pub fn track(
             }
         }
         result.depth_residuals = count;
+        let moved = pose * round_start.inverse();
+        if moved.translation.vector.norm() < params.round_convergence_m
+            && moved.rotation.angle().to_degrees() < params.round_convergence_deg
+        {
+            break;
+        }
     }
     result.camera_from_world = pose;
     result.lost = result.inliers < params.min_inliers;
