@@ -216,3 +216,44 @@ fn doubling_the_temporal_samples_changes_the_signal_by_less_than_a_tenth_of_netd
     eprintln!("RMS change {rms_k:.5} K");
     assert!(rms_k < 0.004, "RMS change {rms_k} K");
 }
+
+#[test]
+fn a_moving_object_is_imaged_where_its_ground_truth_puts_it() {
+    let dir = TempDir::new("moving");
+    dir.write(
+        "ball.toml",
+        "[environment]\nsky_zenith_k = 280.0\nsky_horizon_k = 280.0\nground_k = 280.0\n\
+         [[object]]\nname = \"ball\"\nshape = \"sphere\"\nradius_m = 0.3\nposition_m = [0.0, 5.0, 1.0]\n\
+         material = { emissivity = 1.0, temperature = { value_k = 320.0 } }\n\
+         motion = { amplitude_m = [1.5, 0.0, 0.0], period_s = 2.0 }\n",
+    );
+    let scenario = "name = \"moving\"\nduration_s = 0.5\n[scene]\nfile = \"ball.toml\"\n\
+        [trajectory.xyz_shake]\ncenter_m = [0.0, 0.0, 1.0]\nlook_at_m = [0.0, 5.0, 1.0]\namplitude_m = [0.0, 0.0, 0.0]\nfrequency_hz = [1.0, 1.0, 1.0]\n\
+        [camera]\nwidth = 160\nheight = 120\nrate_hz = 30.0\nhfov_deg = 60.0\ndistortion = [0.0, 0.0, 0.0, 0.0]\n\
+        [camera.microbolometer]\nline_time_s = 0.0\n[depth]\nenabled = false\n[imu]\nenabled = false\n[output]\nrosbag = false\n";
+    let seq = run(&dir, scenario, None);
+    let poses = isotherm_sequence::records::read_tum(&dir.path().join("seq").join(layout::GT_OBJECTS_DIR).join("ball.tum")).unwrap();
+    assert_eq!(poses.len(), seq.frames.len());
+    let [fx, _, cx, _] = seq.calibration.cam0.intrinsics;
+    let mut max_error_px: f64 = 0.0;
+    for (k, frame) in seq.frames.iter().enumerate() {
+        let t_s = frame.timestamp_ns as f64 * 1e-9;
+        // The ground truth is the motion formula …
+        let x_m = 1.5 * (std::f64::consts::TAU * t_s / 2.0).sin();
+        let p = poses[k].pose.translation.vector;
+        assert!((p.x - x_m).abs() < 1e-6 && (p.y - 5.0).abs() < 1e-9, "frame {k}: {p:?}");
+        // … and the hot disc's centroid in the radiance image follows it.
+        let radiance = seq.groundtruth_image(layout::GT_RADIANCE_DIR, k).unwrap();
+        let lo = radiance.data.iter().fold(f32::INFINITY, |a, &v| a.min(v));
+        let (mut sum, mut n) = (0.0, 0.0);
+        for (i, &v) in radiance.data.iter().enumerate() {
+            sum += f64::from(v - lo) * ((i % 160) as f64 + 0.5);
+            n += f64::from(v - lo);
+        }
+        // An off-axis sphere images as an ellipse centred between the tangent rays' columns.
+        let (alpha, beta) = ((p.x / p.y).atan(), (0.3 / p.x.hypot(p.y)).asin());
+        let predicted_u = cx + 0.5 + fx * 0.5 * ((alpha + beta).tan() + (alpha - beta).tan());
+        max_error_px = max_error_px.max((sum / n - predicted_u).abs());
+    }
+    assert!(max_error_px < 0.2, "disc centroid {max_error_px} px from the ground truth's projection");
+}

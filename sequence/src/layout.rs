@@ -24,6 +24,8 @@ pub const GT_BODY: &str = "groundtruth/body.csv";
 pub const GT_CAM0_TUM: &str = "groundtruth/cam0.tum";
 /// Noise- and bias-free IMU.
 pub const GT_IMU0_CLEAN: &str = "groundtruth/imu0_clean.csv";
+/// Ground truth of moving scene objects: `NAME.tum`, world_from_object at every camera timestamp.
+pub const GT_OBJECTS_DIR: &str = "groundtruth/objects";
 /// Sharp radiance EXR folder.
 pub const GT_RADIANCE_DIR: &str = "groundtruth/cam0/radiance";
 /// Blurred microbolometer signal EXR folder.

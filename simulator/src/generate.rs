@@ -169,6 +169,7 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
         Some(scene) => {
             let mut camera = ThermalCamera::new(c, scene, &band, &trajectory, scenario.seed, scenario.duration_s)?;
             let calibration = write_camera(&scenario, &mut camera, &mut out, n_frames, &camera_from_imu, &mut summary, progress)?;
+            write_moving_objects(&dir, scene, &records::read_tum(&dir.join(GT_CAM0_TUM))?, scenario_timeshift_s(&scenario))?;
             (summary.renders, summary.primary_rays, summary.nuc_events) = (camera.renders, camera.primary_rays, camera.nuc_events());
             summary.edge_probes = camera.edge_probes();
             Some(calibration)
@@ -280,6 +281,37 @@ fn write_camera(
     summary.frames = n_frames;
     summary.depth_frames = depth_frames.len();
     Ok(calibration)
+}
+
+fn scenario_timeshift_s(scenario: &Scenario) -> f64 {
+    if scenario.imu.enabled {
+        scenario.imu.timeshift_cam_imu_s
+    } else {
+        0.0
+    }
+}
+
+/// Ground truth of the moving objects: world_from_object at every camera timestamp (the
+/// mid-exposure time of the frame), one `groundtruth/objects/NAME.tum` each.
+fn write_moving_objects(dir: &Path, scene: &Scene, camera_poses: &[StampedPose], timeshift_s: f64) -> Result<()> {
+    let moving: Vec<_> = scene.objects.iter().filter(|o| o.motion.is_some()).collect();
+    if moving.is_empty() {
+        return Ok(());
+    }
+    let folder = dir.join(GT_OBJECTS_DIR);
+    isotherm_sequence::atomic::create_dir(&folder)?;
+    for object in moving {
+        let poses: Vec<StampedPose> = camera_poses
+            .iter()
+            .map(|p| StampedPose {
+                timestamp_ns: p.timestamp_ns,
+                pose: object.object_from_world_at(p.timestamp_ns as f64 * 1e-9 + timeshift_s).inverse(),
+            })
+            .collect();
+        let name: String = object.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
+        records::write_tum(&folder.join(format!("{name}.tum")), &poses)?;
+    }
+    Ok(())
 }
 
 fn to_f32(values: &[f64]) -> Vec<f32> {

@@ -122,12 +122,12 @@ impl<'a> Renderer<'a> {
     }
 
     fn trace(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, t_s: f64, bounces: usize, key: u64, first_diffuse: bool) -> PrimaryHit {
-        let Some(hit) = self.scene.intersect(origin, dir, RAY_EPSILON_M) else {
+        let Some(hit) = self.scene.intersect(origin, dir, RAY_EPSILON_M, t_s) else {
             return PrimaryHit { radiance: self.background(dir), distance_m: f64::INFINITY, cos_incidence: 0.0, surface: 0 };
         };
         let object = &self.scene.objects[hit.object as usize];
         let point = origin + dir * hit.t;
-        let point_in_object = object.object_from_world.transform_point(&point.into()).coords;
+        let point_in_object = object.object_from_world_at(t_s).transform_point(&point.into()).coords;
         let temperature_k = object.material.temperature_k(&point_in_object, t_s);
         let cos_incidence = (-dir.dot(&hit.normal)).clamp(0.0, 1.0);
         let emissivity = object.material.emissivity(cos_incidence);

@@ -6,6 +6,7 @@
 pub mod geometry;
 pub mod material;
 pub mod mesh;
+pub mod motion;
 pub mod procedural;
 
 use crate::error::{Result, SimError};
@@ -135,6 +136,9 @@ pub struct ObjectConfig {
     pub rotation_deg: [f64; 3],
     /// Thermal material.
     pub material: MaterialConfig,
+    /// Rigid motion (none: the object is static).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<motion::MotionConfig>,
 }
 
 fn unit_scale() -> f64 {
@@ -157,10 +161,28 @@ pub struct SceneFile {
 pub struct SceneObject {
     /// Name.
     pub name: String,
-    /// Maps world points into the object frame.
+    /// Maps world points into the object frame (at rest, for a moving object).
     pub object_from_world: Isometry3<f64>,
     /// Material.
     pub material: Material,
+    /// Rigid motion, if the object moves.
+    pub motion: Option<motion::MotionConfig>,
+}
+
+impl SceneObject {
+    /// Maps world points into the object frame at time `t_s`.
+    pub fn object_from_world_at(&self, t_s: f64) -> Isometry3<f64> {
+        match &self.motion {
+            Some(m) => m.world_from_object(&self.object_from_world.inverse(), t_s).inverse(),
+            None => self.object_from_world,
+        }
+    }
+}
+
+/// The primitives of a moving object, at its rest position.
+struct MovingShapes {
+    shapes: Vec<Shape>,
+    motion: motion::MotionConfig,
 }
 
 /// A loaded scene.
@@ -170,6 +192,7 @@ pub struct Scene {
     /// Objects.
     pub objects: Vec<SceneObject>,
     accelerator: Accelerator,
+    moving: Vec<MovingShapes>,
 }
 
 fn box_triangles(size: [f64; 3]) -> Vec<[Vector3<f64>; 3]> {
@@ -231,9 +254,11 @@ impl Scene {
         if !(env.extinction_per_m >= 0.0 && env.extinction_per_m.is_finite()) {
             return Err(SimError::config("environment.extinction_per_m", "must be >= 0"));
         }
-        let mut shapes = Vec::new();
+        let mut static_shapes = Vec::new();
+        let mut moving = Vec::new();
         let mut objects = Vec::new();
         for (i, o) in file.object.iter().enumerate() {
+            let mut shapes = Vec::new();
             let key = format!("object[{i}]");
             if o.position_m
                 .iter()
@@ -302,26 +327,83 @@ impl Scene {
                 }
             }
             let material = Material::new(&o.material, &format!("{key}.material"), base_dir, seed)?;
-            objects.push(SceneObject { name: o.name.clone(), object_from_world: world_from_object.inverse(), material });
+            match &o.motion {
+                Some(m) => {
+                    m.validate(&key)?;
+                    moving.push(MovingShapes { shapes, motion: *m });
+                }
+                None => static_shapes.extend(shapes),
+            }
+            objects.push(SceneObject { name: o.name.clone(), object_from_world: world_from_object.inverse(), material, motion: o.motion });
         }
-        Ok(Self { environment: env.clone(), objects, accelerator: Accelerator::new(shapes) })
+        Ok(Self { environment: env.clone(), objects, accelerator: Accelerator::new(static_shapes), moving })
     }
 
-    /// Nearest surface along a ray.
+    /// Nearest surface along a ray at time `t_s` (moving objects where they are then).
     #[inline]
-    pub fn intersect(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, t_min: f64) -> Option<Hit> {
-        self.accelerator.intersect(origin, dir, t_min)
+    pub fn intersect(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, t_min: f64, t_s: f64) -> Option<Hit> {
+        let mut best = self.accelerator.intersect(origin, dir, t_min);
+        for group in &self.moving {
+            let shifted = origin - group.motion.displacement_m(t_s);
+            for shape in &group.shapes {
+                let t_max = best.map_or(f64::INFINITY, |b| b.t);
+                if let Some((t, n)) = shape.intersect(&shifted, dir, t_min, t_max) {
+                    best = Some(Hit { t, normal: if n.dot(dir) > 0.0 { -n } else { n }, object: shape.object });
+                }
+            }
+        }
+        best
     }
 
-    /// The accelerator (tests compare it with brute force).
+    /// The static objects' accelerator (tests compare it with brute force).
     pub fn accelerator(&self) -> &Accelerator {
         &self.accelerator
+    }
+
+    /// Whether any object moves.
+    pub fn has_moving_objects(&self) -> bool {
+        !self.moving.is_empty()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_moving_sphere_is_hit_where_its_motion_puts_it() {
+        let text = r#"
+            [[object]]
+            name = "ball"
+            shape = "sphere"
+            radius_m = 0.5
+            position_m = [0.0, 5.0, 1.0]
+            material = { temperature = { kind = "gradient", value_k = 300.0, gradient_k_per_m = [10.0, 0.0, 0.0] } }
+            motion = { amplitude_m = [2.0, 0.0, 0.0], period_s = 4.0 }
+        "#;
+        let file: SceneFile = toml::from_str(text).unwrap();
+        let scene = Scene::build(&file, Path::new("."), 1).unwrap();
+        assert!(scene.has_moving_objects());
+        let origin = Vector3::new(0.0, 0.0, 1.0);
+        let towards = |x: f64| Vector3::new(x, 5.0, 0.0).normalize();
+        // At t = 0 the ball is at rest (x = 0), at t = 1 s at x = +2, at t = 3 s at x = −2.
+        let hit = scene.intersect(&origin, &Vector3::y(), 1e-6, 0.0).unwrap();
+        assert!((hit.t - 4.5).abs() < 1e-12);
+        assert!(scene.intersect(&origin, &Vector3::y(), 1e-6, 1.0).is_none());
+        let hit = scene.intersect(&origin, &towards(2.0), 1e-6, 1.0).unwrap();
+        assert!((hit.t - (29f64.sqrt() - 0.5)).abs() < 1e-9, "{}", hit.t);
+        assert!(scene.intersect(&origin, &towards(-2.0), 1e-6, 3.0).is_some());
+        assert!(scene.intersect(&origin, &towards(-2.0), 1e-6, 1.0).is_none());
+        // The temperature pattern moves with the object: hit points map onto the sphere at rest,
+        // on its side facing the origin.
+        let ball = &scene.objects[0];
+        for (x, t) in [(0.0, 0.0), (2.0, 1.0), (-2.0, 3.0)] {
+            let h = scene.intersect(&origin, &towards(x), 1e-6, t).unwrap();
+            let p = ball.object_from_world_at(t).transform_point(&(origin + towards(x) * h.t).into()).coords;
+            assert!((p.norm() - 0.5).abs() < 1e-9, "t = {t}: {p:?}");
+            assert!(p.x * x <= 0.0 && p.y < 0.0, "t = {t}: {p:?}");
+        }
+    }
 
     #[test]
     fn builtin_scenes_load_and_bvh_matches_brute_force() {
@@ -335,7 +417,7 @@ mod tests {
                     stream.uniform(6 * i + 2) * 2.0 + 0.2,
                 );
                 let dir = Vector3::new(stream.normal(6 * i + 3), stream.normal(6 * i + 4), stream.normal(6 * i + 5)).normalize();
-                let a = scene.intersect(&origin, &dir, 1e-6);
+                let a = scene.intersect(&origin, &dir, 1e-6, 0.0);
                 let b = scene.accelerator().intersect_brute_force(&origin, &dir, 1e-6);
                 assert_eq!(a.map(|h| (h.t * 1e9).round()), b.map(|h| (h.t * 1e9).round()), "{name} ray {i}");
             }

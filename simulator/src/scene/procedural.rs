@@ -70,7 +70,19 @@ fn object(
     rotation_deg: [f64; 3],
     material: MaterialConfig,
 ) -> ObjectConfig {
-    ObjectConfig { name, shape, size_m, radius_m: 0.0, height_m: 0.0, path: None, scale: 1.0, position_m, rotation_deg, material }
+    ObjectConfig {
+        name,
+        shape,
+        size_m,
+        radius_m: 0.0,
+        height_m: 0.0,
+        path: None,
+        scale: 1.0,
+        position_m,
+        rotation_deg,
+        material,
+        motion: None,
+    }
 }
 
 /// Generates a room.
@@ -208,7 +220,7 @@ mod tests {
         let scene = crate::scene::Scene::build(&generate(&config, 5), std::path::Path::new("."), 5).unwrap();
         let origin = nalgebra::Vector3::new(0.0, 0.0, 1.2);
         for dir in [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]] {
-            assert!(scene.intersect(&origin, &nalgebra::Vector3::from(dir), 1e-6).is_some(), "ray {dir:?} escapes the room");
+            assert!(scene.intersect(&origin, &nalgebra::Vector3::from(dir), 1e-6, 0.0).is_some(), "ray {dir:?} escapes the room");
         }
     }
 }
