@@ -6,7 +6,8 @@
 //! - `map.ply`: the final Gaussian map (3DGS layout);
 //! - `renders/NNNNNN.exr`: the final map rendered at non-keyframe frames, in [0, 1];
 //! - `frames.csv`: per frame inliers, GE-KLT loss, lost / re-localised / keyframe flags;
-//! - `timing.json`: per-component milliseconds per frame, FPS, peak memory.
+//! - `timing.json`: per-component milliseconds per frame, FPS, peak memory;
+//! - `rendering_modules.json`: the learned ATF extinction μ (per m) and TCM conduction rate α.
 
 use crate::error::{HarnessError, Result};
 use isotherm_sequence::{atomic::StagingDir, records::write_tum, GrayImageF32, Sequence, StampedPose};
@@ -92,6 +93,8 @@ pub fn write_outputs(dir: &Path, output: &SlamOutput, config: &PiEatConfig) -> R
     isotherm_sequence::atomic::write_file(&dir.join("frames.csv"), frames_csv(output).as_bytes())?;
     let timing = serde_json::to_string_pretty(&output.timing).map_err(|e| HarnessError::Other(e.to_string()))?;
     isotherm_sequence::atomic::write_file(&dir.join("timing.json"), timing.as_bytes())?;
+    let modules = serde_json::to_string_pretty(&output.rendering_modules).map_err(|e| HarnessError::Other(e.to_string()))?;
+    isotherm_sequence::atomic::write_file(&dir.join("rendering_modules.json"), modules.as_bytes())?;
     let used = toml::to_string(config).map_err(|e| HarnessError::Other(e.to_string()))?;
     isotherm_sequence::atomic::write_file(&dir.join("config.toml"), format!("# the configuration this run used\n{used}").as_bytes())?;
     Ok(())

@@ -28,6 +28,7 @@ pub mod projection;
 pub mod rasterizer;
 pub mod real;
 pub mod reference;
+pub mod rendering_modules;
 pub mod se3;
 mod simd;
 pub mod tiles;

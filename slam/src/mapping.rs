@@ -15,8 +15,9 @@
 use crate::camera::{Intrinsics, View};
 use crate::e_smooth::{edge_aware_smoothness, edge_weights, EdgeWeightParams};
 use crate::gaussians::{logit, Gaussian, GaussianMap};
-use crate::optim::{isotropic_loss, LearningRates, MapAdam};
-use crate::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer, Render};
+use crate::optim::{isotropic_loss, LearningRates, MapAdam, ScalarAdam};
+use crate::rasterizer::{PixelGrads, Render};
+use crate::rendering_modules::{MapRenderer, RenderingModules, RenderingParams};
 use isotherm_sequence::Pose;
 use nalgebra::Point3;
 use std::sync::Arc;
@@ -56,6 +57,8 @@ pub struct MappingParams {
     pub prune_min_views: u32,
     /// … this many keyframes after their birth.
     pub prune_after_keyframes: usize,
+    /// The rendering modules (§IV.D), learned with the map.
+    pub rendering: RenderingParams,
 }
 
 impl Default for MappingParams {
@@ -76,6 +79,7 @@ impl Default for MappingParams {
             prune_min_opacity: 0.05,
             prune_min_views: 3,
             prune_after_keyframes: 3,
+            rendering: RenderingParams::default(),
         }
     }
 }
@@ -125,6 +129,9 @@ pub struct MapState {
     pub birth: Vec<usize>,
     /// Keyframes that have seen each Gaussian.
     pub seen: Vec<u32>,
+    /// The learned μ and α of the rendering modules.
+    pub modules: RenderingModules,
+    module_adam: ScalarAdam,
     next_id: u64,
 }
 
@@ -316,10 +323,13 @@ impl MapState {
         intrinsics: &Intrinsics,
         params: &MappingParams,
         acc: &mut GaussianMap<f32>,
+        module_grads: &mut [f64; 2],
         timing: &mut MappingTiming,
     ) -> f64 {
         let view = View { intrinsics: *intrinsics, camera_from_world: kf.camera_from_world };
-        let render = CpuRasterizer.render(&self.map, &view);
+        let rendering = &params.rendering;
+        let out = rendering.render(&self.map, &view, &self.modules);
+        let render = &out.render;
         let (w, h) = (render.width, render.height);
         let m = (w * h) as f32;
         let mut g_int: Vec<f32> =
@@ -343,10 +353,29 @@ impl MapState {
         loss += render.depth.iter().zip(&kf.depth_m).filter(|(_, d)| **d > 0.01).map(|(r, d)| f64::from((r - d).abs())).sum::<f64>()
             / f64::from(valid)
             * params.lambda_depth;
-        if let Ok(g) = CpuRasterizer.backward(&self.map, &view, &render, &PixelGrads { intensity: &g_int, depth: &g_depth, opacity: &[] }) {
+        let grads = PixelGrads { intensity: &g_int, depth: &g_depth, opacity: &[] };
+        if let Ok((g, gm)) = rendering.backward(&self.map, &view, &out, &grads, &self.modules) {
             add_into(acc, &g.map);
+            module_grads[0] += gm.extinction;
+            module_grads[1] += gm.conduction;
         }
         loss
+    }
+
+    fn step_modules(&mut self, rendering: &RenderingParams, grads: &[f64; 2]) {
+        if !rendering.any() {
+            return;
+        }
+        let mut values = [self.modules.extinction_per_m, self.modules.conduction];
+        let grads = [if rendering.atf { grads[0] } else { 0.0 }, if rendering.tcm { grads[1] } else { 0.0 }];
+        self.module_adam.step(&mut values, &grads, &[rendering.extinction_rate, rendering.conduction_rate]);
+        self.modules.extinction_per_m = values[0];
+        self.modules.conduction = values[1].clamp(rendering.min_conduction, rendering.max_conduction);
+    }
+
+    /// The map's renderer: its rendering modules and their learned values.
+    pub fn renderer(&self, rendering: &RenderingParams) -> MapRenderer {
+        MapRenderer { params: *rendering, modules: self.modules }
     }
 
     /// Runs `iterations` of Adam over `window` plus random keyframes of `all`.
@@ -375,11 +404,13 @@ impl MapState {
                 views.push(past[pick]);
             }
             let mut acc = zeros(self.map.len());
+            let mut module_grads = [0.0; 2];
             for kf in views {
-                self.view_gradient(kf, intrinsics, params, &mut acc, &mut timing);
+                self.view_gradient(kf, intrinsics, params, &mut acc, &mut module_grads, &mut timing);
             }
             isotropic_loss(&self.map, params.lambda_iso, &mut acc.log_scales);
             self.adam.step(&mut self.map, &acc);
+            self.step_modules(&params.rendering, &module_grads);
             timing.iterations += 1;
         }
         timing.mapping_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -390,6 +421,7 @@ impl MapState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rasterizer::{CpuRasterizer, Rasterizer};
 
     #[test]
     fn a_keyframe_of_a_plane_is_densified_and_its_map_renders_the_target() {

@@ -159,6 +159,28 @@ impl MapAdam {
     }
 }
 
+/// Adam over a few scalars, each with its own rate.
+#[derive(Debug, Clone, Default)]
+pub struct ScalarAdam {
+    /// Hyper-parameters.
+    pub config: AdamConfig,
+    step: i32,
+    moments: Moments,
+}
+
+impl ScalarAdam {
+    /// One step of `values` down `grads`, `rates[k]` for value k.
+    pub fn step(&mut self, values: &mut [f64], grads: &[f64], rates: &[f64]) {
+        self.step += 1;
+        let mut delta = vec![0.0; values.len()];
+        let config = AdamConfig { epsilon: 1e-12, ..self.config };
+        self.moments.step(&mut delta, grads, 1.0, &config, self.step);
+        for ((v, d), r) in values.iter_mut().zip(&delta).zip(rates) {
+            *v += d * r;
+        }
+    }
+}
+
 /// Adam on a pose tangent: returns the step δ to apply as camera_from_world ← exp(δ)·camera_from_world.
 #[derive(Debug, Clone, Default)]
 pub struct PoseAdam {

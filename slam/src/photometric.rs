@@ -8,7 +8,8 @@ use crate::camera::View;
 use crate::e_smooth::sobel_magnitude;
 use crate::gaussians::GaussianMap;
 use crate::optim::PoseAdam;
-use crate::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer};
+use crate::rasterizer::PixelGrads;
+use crate::rendering_modules::MapRenderer;
 use crate::se3;
 use isotherm_sequence::Pose;
 
@@ -63,6 +64,7 @@ pub struct PhotometricResult {
 /// Tracks a frame (`target` in [0, 1], `depth_m` NaN where missing) from `initial`.
 pub fn track_photometric(
     map: &GaussianMap<f32>,
+    renderer: &MapRenderer,
     view: &View,
     target: &[f32],
     depth_m: &[f32],
@@ -76,7 +78,8 @@ pub fn track_photometric(
     let mut adam = PoseAdam::new(params.translation_rate, params.rotation_rate);
     for _ in 0..params.iterations {
         let v = View { camera_from_world: pose, ..*view };
-        let render = CpuRasterizer.render(map, &v);
+        let out = renderer.params.render(map, &v, &renderer.modules);
+        let render = &out.render;
         let n_pho = pixels.max(1) as f32;
         let g_int: Vec<f32> = (0..w * h)
             .map(|i| if mask[i] { params.lambda_pho as f32 * (render.intensity[i] - target[i]).signum() / n_pho } else { 0.0 })
@@ -86,7 +89,8 @@ pub fn track_photometric(
         let g_depth: Vec<f32> = (0..w * h)
             .map(|i| if valid[i] { params.lambda_geo as f32 * (render.depth[i] - depth_m[i]).signum() / n_geo } else { 0.0 })
             .collect();
-        let Ok(grads) = CpuRasterizer.backward(map, &v, &render, &PixelGrads { intensity: &g_int, depth: &g_depth, opacity: &[] }) else {
+        let pixel = PixelGrads { intensity: &g_int, depth: &g_depth, opacity: &[] };
+        let Ok((grads, _)) = renderer.params.backward(map, &v, &out, &pixel, &renderer.modules) else {
             break;
         };
         let delta = adam.step(&grads.pose);

@@ -15,6 +15,7 @@ use crate::mapping::{median_depth_m, Keyframe, MapState, MappingParams, MappingT
 use crate::photometric::{track_photometric, PhotometricParams};
 use crate::preprocess::{preprocess, Counts, PreprocessParams, Rescaling};
 use crate::rasterizer::{CpuRasterizer, Rasterizer};
+use crate::rendering_modules::{MapRenderer, RenderingModules};
 use crate::tracking::{track, TrackingFrame, TrackingParams};
 use crate::undistort::{intrinsics, Undistorter};
 use crate::{GaussianMap, Result, SlamError};
@@ -34,11 +35,14 @@ pub struct Ablation {
     pub ge_klt: bool,
     /// Edge-aware smoothness in mapping.
     pub edge_smoothing: bool,
+    /// The rendering modules of §IV.D (which ones: `mapping.rendering`). Off by default: on
+    /// the desk scenarios they were measured not to help (`BENCHMARKS.md`).
+    pub rendering_modules: bool,
 }
 
 impl Default for Ablation {
     fn default() -> Self {
-        Self { sb_rescaling: true, ge_klt: true, edge_smoothing: true }
+        Self { sb_rescaling: true, ge_klt: true, edge_smoothing: true, rendering_modules: false }
     }
 }
 
@@ -109,6 +113,17 @@ impl PiEatConfig {
         positive("keyframes.window", self.keyframes.window as f64)?;
         positive("mapping.init_stride", self.mapping.init_stride as f64)?;
         positive("tracking.depth_stride", self.tracking.depth_stride as f64)?;
+        let r = &self.mapping.rendering;
+        if !(-0.25..=0.25).contains(&r.min_conduction) || !(-0.25..=0.25).contains(&r.max_conduction) || r.min_conduction > r.max_conduction
+        {
+            return Err(format!(
+                "mapping.rendering.min_conduction and max_conduction must satisfy -0.25 <= min <= max <= 0.25 (explicit conduction is unstable beyond), found {} and {}",
+                r.min_conduction, r.max_conduction
+            ));
+        }
+        if r.tcm_steps > 16 {
+            return Err(format!("mapping.rendering.tcm_steps must be at most 16, found {}", r.tcm_steps));
+        }
         if !(0.0..1.0).contains(&self.mapping.init_opacity) || self.mapping.init_opacity <= 0.0 {
             return Err(format!("mapping.init_opacity must be in (0, 1), found {}", self.mapping.init_opacity));
         }
@@ -119,6 +134,8 @@ impl PiEatConfig {
             ("mapping.lambda_smooth", self.mapping.lambda_smooth),
             ("mapping.lambda_depth", self.mapping.lambda_depth),
             ("mapping.lambda_iso", self.mapping.lambda_iso),
+            ("mapping.rendering.extinction_rate", r.extinction_rate),
+            ("mapping.rendering.conduction_rate", r.conduction_rate),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(format!("{key} must be non-negative, found {v}"));
@@ -135,6 +152,10 @@ impl PiEatConfig {
         }
         if !c.ablation.edge_smoothing {
             c.mapping.lambda_smooth = 0.0;
+        }
+        if !c.ablation.rendering_modules {
+            c.mapping.rendering.atf = false;
+            c.mapping.rendering.tcm = false;
         }
         c
     }
@@ -211,6 +232,8 @@ pub struct SlamOutput {
     pub renders: Vec<(usize, Image<f32>)>,
     /// Timing.
     pub timing: Timing,
+    /// The learned values of the rendering modules (zero where a module is off).
+    pub rendering_modules: RenderingModules,
 }
 
 /// Peak resident set size, MiB.
@@ -268,6 +291,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
     let mut state = MapState::default();
     let mut snapshot = Arc::new(GaussianMap::<f32>::new());
     let mut snapshot_ids: Arc<Vec<u64>> = Arc::new(Vec::new());
+    let mut snapshot_renderer = state.renderer(&config.mapping.rendering);
     let mut job: Option<MapperJob> = None;
     let mut all_keyframes: Vec<Arc<Keyframe>> = Vec::new();
     let mut window: Vec<Arc<Keyframe>> = Vec::new();
@@ -278,6 +302,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
         frames: Vec::new(),
         renders: Vec::new(),
         timing: Timing::default(),
+        rendering_modules: RenderingModules::default(),
     };
     let mut poses: Vec<Pose> = Vec::new(); // camera_from_world of tracked frames
     let mut render_requests: Vec<(usize, Pose)> = Vec::new();
@@ -331,7 +356,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
             let last = poses[poses.len() - 1];
             let moving = poses.len() >= 2 && !out.frames.last().is_some_and(|f| f.lost);
             let prediction = if moving { last * poses[poses.len() - 2].inverse() * last } else { last };
-            let tracked = track_frame(moving, &snapshot, &view, &obs, &prediction, &last, &config, &window, &mut log);
+            let tracked = track_frame(moving, &snapshot, &snapshot_renderer, &view, &obs, &prediction, &last, &config, &window, &mut log);
             timing.tracking_ms += t2.elapsed().as_secs_f64() * 1e3;
             tracked
         };
@@ -384,6 +409,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
             state.prune(&config.mapping, all_keyframes.len());
             snapshot = Arc::new(state.map.clone());
             snapshot_ids = Arc::new(state.ids.clone());
+            snapshot_renderer = state.renderer(&config.mapping.rendering);
             let iterations = if all_keyframes.len() == 1 { config.mapping.first_iterations } else { config.mapping.iterations };
             job = Some(spawn_mapper(
                 std::mem::take(&mut state),
@@ -401,6 +427,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
                 timing.mapping_wait_ms += wait.elapsed().as_secs_f64() * 1e3;
                 snapshot = Arc::new(state.map.clone());
                 snapshot_ids = Arc::new(state.ids.clone());
+                snapshot_renderer = state.renderer(&config.mapping.rendering);
             }
             out.keyframes.push((frame.timestamp_ns, pose.inverse()));
             log.keyframe = true;
@@ -416,7 +443,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
     progress(total, total);
     join(job.take(), &mut state, &mut mapper_totals)?;
     for (index, pose) in render_requests {
-        let r = CpuRasterizer.render(&state.map, &View { camera_from_world: pose, ..view });
+        let r = state.renderer(&config.mapping.rendering).render(&state.map, &View { camera_from_world: pose, ..view });
         out.renders.push((index, Image { width: w, height: h, data: r.intensity }));
     }
     let frames = out.trajectory.len().max(1) as f64;
@@ -431,6 +458,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
     timing.mapping_ms = mapper_totals.mapping_ms / frames;
     timing.smoothing_ms = mapper_totals.smoothing_ms / frames;
     timing.peak_memory_mib = peak_memory_mib();
+    out.rendering_modules = state.modules;
     out.map = state.map;
     out.timing = timing;
     Ok(out)
@@ -446,6 +474,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
 fn track_frame(
     moving: bool,
     map: &GaussianMap<f32>,
+    renderer: &MapRenderer,
     view: &View,
     obs: &Observation,
     prediction: &Pose,
@@ -456,10 +485,10 @@ fn track_frame(
 ) -> Pose {
     let attempt = |initial: &Pose| -> (Pose, usize, f64, bool, usize, [f64; 2]) {
         let (pose, inliers, loss, lost, depth) = if config.ablation.ge_klt {
-            let r = track(map, view, &obs.tracking, initial, &config.tracking, &config.ge_klt);
+            let r = track(map, renderer, view, &obs.tracking, initial, &config.tracking, &config.ge_klt);
             (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals)
         } else {
-            let r = track_photometric(map, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric);
+            let r = track_photometric(map, renderer, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric);
             (r.camera_from_world, r.pixels, 0.0, r.lost, 0)
         };
         let jump = pose * initial.inverse();

@@ -40,7 +40,8 @@ use crate::camera::View;
 use crate::gaussians::GaussianMap;
 use crate::ge_klt::{ge_klt_loss, match_edges, EdgeImage, EdgeMatch, GeKltParams, MatchStats, NearestEdge};
 use crate::imgproc::{saturate_u8, Gray8};
-use crate::rasterizer::{CpuRasterizer, Rasterizer, Render};
+use crate::rasterizer::Render;
+use crate::rendering_modules::MapRenderer;
 use crate::se3;
 use isotherm_sequence::Pose;
 use nalgebra::{Matrix6, Point3, Vector3, Vector6};
@@ -336,6 +337,7 @@ fn depth_normal(view0: &View, camera_from_world: &Pose, surface: &Surface, depth
 /// GE-KLT + depth tracking of `frame` against `map`, from `initial`.
 pub fn track(
     map: &GaussianMap<f32>,
+    renderer: &MapRenderer,
     view: &View,
     frame: &TrackingFrame,
     initial: &Pose,
@@ -348,7 +350,7 @@ pub fn track(
     for _ in 0..params.outer_iterations.max(1) {
         let round_start = pose;
         let view0 = View { camera_from_world: pose, ..*view };
-        let render = CpuRasterizer.render(map, &view0);
+        let render = renderer.render(map, &view0);
         let mut rendered = EdgeImage::new(render_to_u8(&render), ge);
         // Edges where the map ends (rendered content against empty space) are not scene edges.
         rendered.edges.retain(|&[x, y]| opaque_around(&render, x, y, params.min_opacity));

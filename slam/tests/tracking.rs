@@ -8,6 +8,7 @@ use isotherm_slam::ge_klt::GeKltParams;
 use isotherm_slam::mapping::{Keyframe, MapState, MappingParams};
 use isotherm_slam::photometric::{track_photometric, PhotometricParams};
 use isotherm_slam::rasterizer::{CpuRasterizer, Rasterizer};
+use isotherm_slam::rendering_modules::MapRenderer;
 use isotherm_slam::tracking::{render_to_u8, track, TrackingFrame, TrackingParams};
 use isotherm_slam::{GaussianMap, Intrinsics, View};
 use nalgebra::{Translation3, UnitQuaternion};
@@ -93,18 +94,33 @@ fn ge_klt_tracking_recovers_a_known_motion() {
     let ge = GeKltParams::default();
     let start = Pose::identity();
     let (t0, r0) = errors(&start, &truth);
-    let result = track(&map, &view, &frame, &start, &TrackingParams { outer_iterations: 3, ..Default::default() }, &ge);
+    let result =
+        track(&map, &MapRenderer::default(), &view, &frame, &start, &TrackingParams { outer_iterations: 3, ..Default::default() }, &ge);
     let (t, r) = errors(&result.camera_from_world, &truth);
     assert!(result.inliers > 100 && !result.lost, "{} inliers, {:?}", result.inliers, result.stats);
     assert!(t < 0.1 * t0 && t < 3e-3 && r < 0.1 * r0, "from {t0:.4} m {r0:.3}° to {t:.5} m {r:.4}°");
     // Edges alone (no depth term) also converge.
-    let edges_only =
-        track(&map, &view, &frame, &start, &TrackingParams { lambda_geo: 0.0, outer_iterations: 3, ..Default::default() }, &ge);
+    let edges_only = track(
+        &map,
+        &MapRenderer::default(),
+        &view,
+        &frame,
+        &start,
+        &TrackingParams { lambda_geo: 0.0, outer_iterations: 3, ..Default::default() },
+        &ge,
+    );
     let (t, r) = errors(&edges_only.camera_from_world, &truth);
     assert!(t < 0.25 * t0 && r < 0.25 * r0, "edges only: {t:.5} m {r:.4}°");
     // And the photometric baseline.
-    let photo =
-        track_photometric(&map, &view, &target, &frame.depth_m, &start, &PhotometricParams { iterations: 150, ..Default::default() });
+    let photo = track_photometric(
+        &map,
+        &MapRenderer::default(),
+        &view,
+        &target,
+        &frame.depth_m,
+        &start,
+        &PhotometricParams { iterations: 150, ..Default::default() },
+    );
     let (t, r) = errors(&photo.camera_from_world, &truth);
     assert!(t < 0.5 * t0 && r < 0.5 * r0, "photometric: {t:.5} m {r:.4}°");
 }
@@ -117,7 +133,15 @@ fn depth_only_tracking_recovers_a_known_motion() {
     let ge = GeKltParams::default();
     let start = Pose::identity();
     let (t0, r0) = errors(&start, &truth);
-    let result = track(&map, &view, &frame, &start, &TrackingParams { lambda_ge_klt: 0.0, outer_iterations: 3, ..Default::default() }, &ge);
+    let result = track(
+        &map,
+        &MapRenderer::default(),
+        &view,
+        &frame,
+        &start,
+        &TrackingParams { lambda_ge_klt: 0.0, outer_iterations: 3, ..Default::default() },
+        &ge,
+    );
     let (t, r) = errors(&result.camera_from_world, &truth);
     assert!(t < 0.25 * t0 && r < 0.25 * r0, "depth only: from {t0:.4} m {r0:.3}° to {t:.5} m {r:.4}°");
 }
@@ -133,6 +157,7 @@ fn depth_only_tracking_recovers_motion_along_the_optical_axis() {
         let ge = GeKltParams::default();
         let result = track(
             &map,
+            &MapRenderer::default(),
             &view,
             &frame,
             &Pose::identity(),
