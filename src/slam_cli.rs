@@ -133,10 +133,14 @@ pub fn bench(sequence_dir: &Path, options: &SlamOptions, runs: usize) -> Result<
         v.sort_by(f64::total_cmp);
         (v[v.len() / 2], v.iter().map(|x| format!("{x:.1}")).collect::<Vec<_>>().join(", "))
     };
-    let rows: [(&str, Field); 9] = [
+    let rows: [(&str, Field); 13] = [
         ("loading + undistortion (ms/frame)", &|t| t.load_ms),
         ("preprocessing: S-B, CLAHE, bilateral (ms/frame)", &|t| t.preprocessing_ms),
         ("tracking: renders, GE-KLT, pose solve (ms/frame)", &|t| t.tracking_ms),
+        ("  renders of the map (ms/frame)", &|t| t.tracking_render_ms),
+        ("  Canny, normals, pyramids of the renders (ms/frame)", &|t| t.tracking_features_ms),
+        ("  KLT and Eqs. 6–9 (ms/frame)", &|t| t.tracking_matching_ms),
+        ("  pose solve (ms/frame)", &|t| t.tracking_solve_ms),
         ("keyframing, densify, prune (ms/frame)", &|t| t.keyframing_ms),
         ("mapping thread busy (ms/frame, alongside)", &|t| t.mapping_ms),
         ("  of which edge-aware smoothing (ms/frame)", &|t| t.smoothing_ms),

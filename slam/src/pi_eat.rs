@@ -16,7 +16,7 @@ use crate::photometric::{track_photometric, PhotometricParams};
 use crate::preprocess::{preprocess, Counts, PreprocessParams, Rescaling};
 use crate::rasterizer::{CpuRasterizer, Rasterizer};
 use crate::rendering_modules::{MapRenderer, RenderingModules};
-use crate::tracking::{track, TrackingFrame, TrackingParams};
+use crate::tracking::{track, TrackTiming, TrackingFrame, TrackingParams};
 use crate::undistort::{intrinsics, Undistorter};
 use crate::{GaussianMap, Result, SlamError};
 use isotherm_sequence::{Pose, Sequence};
@@ -184,6 +184,8 @@ pub struct FrameLog {
     pub first_jump_deg: f64,
     /// GE-KLT inliers of the first solve.
     pub first_inliers: usize,
+    /// Time of tracking's stages (every attempt).
+    pub track_timing: TrackTiming,
     /// Became a keyframe.
     pub keyframe: bool,
     /// Gaussians in the map.
@@ -205,6 +207,14 @@ pub struct Timing {
     pub preprocessing_ms: f64,
     /// Tracking (renders, GE-KLT, pose solve), ms per frame.
     pub tracking_ms: f64,
+    /// Of tracking (GE-KLT; re-localisation included): rendering, ms per frame …
+    pub tracking_render_ms: f64,
+    /// … Canny, normals and pyramids of the renders …
+    pub tracking_features_ms: f64,
+    /// … KLT and Eqs. 6–9 …
+    pub tracking_matching_ms: f64,
+    /// … and the pose solve.
+    pub tracking_solve_ms: f64,
     /// Keyframe decisions, densification, window, pruning, ms per frame.
     pub keyframing_ms: f64,
     /// Mapper thread busy time, ms per frame (runs alongside tracking).
@@ -347,6 +357,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
             first_jump_m: 0.0,
             first_jump_deg: 0.0,
             first_inliers: 0,
+            track_timing: TrackTiming::default(),
             keyframe: false,
             gaussians: snapshot.len(),
         };
@@ -358,6 +369,10 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
             let prediction = if moving { last * poses[poses.len() - 2].inverse() * last } else { last };
             let tracked = track_frame(moving, &snapshot, &snapshot_renderer, &view, &obs, &prediction, &last, &config, &window, &mut log);
             timing.tracking_ms += t2.elapsed().as_secs_f64() * 1e3;
+            timing.tracking_render_ms += log.track_timing.render_ms;
+            timing.tracking_features_ms += log.track_timing.features_ms;
+            timing.tracking_matching_ms += log.track_timing.matching_ms;
+            timing.tracking_solve_ms += log.track_timing.solve_ms;
             tracked
         };
         let t3 = Instant::now();
@@ -450,9 +465,17 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
     timing.frames = out.trajectory.len();
     timing.wall_s = start.elapsed().as_secs_f64();
     timing.fps = timing.frames as f64 / timing.wall_s.max(1e-9);
-    for v in
-        [&mut timing.load_ms, &mut timing.preprocessing_ms, &mut timing.tracking_ms, &mut timing.keyframing_ms, &mut timing.mapping_wait_ms]
-    {
+    for v in [
+        &mut timing.load_ms,
+        &mut timing.preprocessing_ms,
+        &mut timing.tracking_ms,
+        &mut timing.tracking_render_ms,
+        &mut timing.tracking_features_ms,
+        &mut timing.tracking_matching_ms,
+        &mut timing.tracking_solve_ms,
+        &mut timing.keyframing_ms,
+        &mut timing.mapping_wait_ms,
+    ] {
         *v /= frames;
     }
     timing.mapping_ms = mapper_totals.mapping_ms / frames;
@@ -483,9 +506,17 @@ fn track_frame(
     window: &[Arc<Keyframe>],
     log: &mut FrameLog,
 ) -> Pose {
+    let spent = std::cell::Cell::new(TrackTiming::default());
     let attempt = |initial: &Pose| -> (Pose, usize, f64, bool, usize, [f64; 2]) {
         let (pose, inliers, loss, lost, depth) = if config.ablation.ge_klt {
             let r = track(map, renderer, view, &obs.tracking, initial, &config.tracking, &config.ge_klt);
+            let s = spent.get();
+            spent.set(TrackTiming {
+                render_ms: s.render_ms + r.timing.render_ms,
+                features_ms: s.features_ms + r.timing.features_ms,
+                matching_ms: s.matching_ms + r.timing.matching_ms,
+                solve_ms: s.solve_ms + r.timing.solve_ms,
+            });
             (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals)
         } else {
             let r = track_photometric(map, renderer, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric);
@@ -516,6 +547,7 @@ fn track_frame(
             pose = *previous;
         }
     }
+    log.track_timing = spent.get();
     log.inliers = inliers;
     log.depth_residuals = depth;
     log.ge_klt_loss = loss;

@@ -39,12 +39,14 @@
 use crate::camera::View;
 use crate::gaussians::GaussianMap;
 use crate::ge_klt::{ge_klt_loss, match_edges, EdgeImage, EdgeMatch, GeKltParams, MatchStats, NearestEdge};
+use crate::imgproc::klt::KltParams;
 use crate::imgproc::{saturate_u8, Gray8};
 use crate::rasterizer::Render;
 use crate::rendering_modules::MapRenderer;
 use crate::se3;
 use isotherm_sequence::Pose;
 use nalgebra::{Matrix6, Point3, Vector3, Vector6};
+use std::time::Instant;
 
 /// How the edge residual enters the pose solve.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -76,6 +78,9 @@ pub struct TrackingParams {
     pub round_convergence_m: f64,
     /// … and rotated it less than this, degrees.
     pub round_convergence_deg: f64,
+    /// KLT pyramid levels above the image in the rounds after the first, which start close to
+    /// the answer (the first uses `ge_klt.klt.max_level`).
+    pub refine_max_level: usize,
     /// Every n-th pixel (in x and y) contributes a depth residual.
     pub depth_stride: usize,
     /// Huber threshold of the edge residual, px.
@@ -92,6 +97,10 @@ pub struct TrackingParams {
     pub max_jump_m: f64,
     /// … or rotates it further than this, degrees.
     pub max_jump_deg: f64,
+    /// Gauss–Newton steps longer than this are shortened (a trust region), m …
+    pub max_step_m: f64,
+    /// … or turning more than this, degrees.
+    pub max_step_deg: f64,
 }
 
 impl Default for TrackingParams {
@@ -104,6 +113,7 @@ impl Default for TrackingParams {
             convergence: 1e-6,
             round_convergence_m: 5e-4,
             round_convergence_deg: 0.02,
+            refine_max_level: 1,
             depth_stride: 4,
             huber_px: 2.0,
             depth_gate_m: 0.1,
@@ -112,6 +122,8 @@ impl Default for TrackingParams {
             min_opacity: 0.95,
             max_jump_m: 0.03,
             max_jump_deg: 5.0,
+            max_step_m: 0.05,
+            max_step_deg: 3.0,
         }
     }
 }
@@ -136,6 +148,19 @@ impl TrackingFrame {
     }
 }
 
+/// Where tracking's time went, ms.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct TrackTiming {
+    /// Rendering the map.
+    pub render_ms: f64,
+    /// Canny, Sobel normals and the KLT pyramid of the renders.
+    pub features_ms: f64,
+    /// KLT and the checks of Eqs. 6–9.
+    pub matching_ms: f64,
+    /// Back-projection, surface normals and the Gauss–Newton steps.
+    pub solve_ms: f64,
+}
+
 /// What tracking found.
 #[derive(Debug, Clone)]
 pub struct TrackResult {
@@ -151,6 +176,8 @@ pub struct TrackResult {
     pub depth_residuals: usize,
     /// Too few inliers.
     pub lost: bool,
+    /// Time per stage.
+    pub timing: TrackTiming,
 }
 
 /// The 8-bit image of a render whose intensities are in [0, 1].
@@ -345,22 +372,39 @@ pub fn track(
     ge: &GeKltParams,
 ) -> TrackResult {
     let mut pose = *initial;
-    let mut result =
-        TrackResult { camera_from_world: pose, inliers: 0, stats: MatchStats::default(), ge_klt_loss: 0.0, depth_residuals: 0, lost: true };
-    for _ in 0..params.outer_iterations.max(1) {
+    let mut result = TrackResult {
+        camera_from_world: pose,
+        inliers: 0,
+        stats: MatchStats::default(),
+        ge_klt_loss: 0.0,
+        depth_residuals: 0,
+        lost: true,
+        timing: TrackTiming::default(),
+    };
+    let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
+    let refine = GeKltParams { klt: KltParams { max_level: params.refine_max_level.min(ge.klt.max_level), ..ge.klt }, ..*ge };
+    for round in 0..params.outer_iterations.max(1) {
+        let ge = if round == 0 { ge } else { &refine };
         let round_start = pose;
         let view0 = View { camera_from_world: pose, ..*view };
+        let t = Instant::now();
         let render = renderer.render(map, &view0);
+        result.timing.render_ms += ms(t);
+        let t = Instant::now();
         let mut rendered = EdgeImage::new(render_to_u8(&render), ge);
         // Edges where the map ends (rendered content against empty space) are not scene edges.
         rendered.edges.retain(|&[x, y]| opaque_around(&render, x, y, params.min_opacity));
+        result.timing.features_ms += ms(t);
+        let t = Instant::now();
         let (matches, stats) = match_edges(&rendered, &frame.edges, &frame.nearest, ge);
+        result.timing.matching_ms += ms(t);
+        let t = Instant::now();
         let points = edge_points_in_world(&view0, &render, &matches, params.min_opacity);
         let surf = surface(&view0, &render, params.min_opacity);
         result.inliers = matches.len();
         result.stats = stats;
         result.ge_klt_loss = ge_klt_loss(&matches);
-        // Gauss–Newton with a trust region: steps longer than 5 cm or 3° are shortened.
+        // Gauss–Newton with a trust region: longer steps than `max_step_m` / `max_step_deg` are shortened.
         let mut count = 0;
         for _ in 0..params.gauss_newton_iterations {
             let current = View { camera_from_world: pose, ..*view };
@@ -371,7 +415,7 @@ pub fn track(
             let g = edges.g + depth.g;
             let Some(mut delta) = h.cholesky().map(|c| -c.solve(&g)) else { break };
             let (t, r) = (delta.fixed_rows::<3>(0).norm(), delta.fixed_rows::<3>(3).norm());
-            let shrink = (0.05 / t.max(1e-12)).min(3f64.to_radians() / r.max(1e-12)).min(1.0);
+            let shrink = (params.max_step_m / t.max(1e-12)).min(params.max_step_deg.to_radians() / r.max(1e-12)).min(1.0);
             delta *= shrink;
             let d: [f64; 6] = std::array::from_fn(|i| delta[i]);
             pose = se3::perturb_left(&pose, &d);
@@ -380,6 +424,7 @@ pub fn track(
             }
         }
         result.depth_residuals = count;
+        result.timing.solve_ms += ms(t);
         let moved = pose * round_start.inverse();
         if moved.translation.vector.norm() < params.round_convergence_m
             && moved.rotation.angle().to_degrees() < params.round_convergence_deg
