@@ -147,6 +147,20 @@ fn sample_window(image: &Image<f32>, x0: isize, y0: isize, wts: [f32; 4], win: u
     }
 }
 
+/// Σ a·b with eight independent partial sums, which the compiler keeps in vector registers
+/// (a single running sum is a serial dependency it may not reorder).
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            lanes[k] += x[k] * y[k];
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
+}
+
 /// A window of the first image: intensity and derivatives, structure-of-arrays.
 struct Patch {
     intensity: Vec<f32>,
@@ -180,12 +194,7 @@ fn track_point(prev: &Pyramid, next: &Pyramid, derivatives: &[(Image<f32>, Image
         sample_window(img_i, ix as isize, iy as isize, wts, win, &mut patch.intensity);
         sample_window(gx, ix as isize, iy as isize, wts, win, &mut patch.gx);
         sample_window(gy, ix as isize, iy as isize, wts, win, &mut patch.gy);
-        let (mut a11, mut a12, mut a22) = (0.0f32, 0.0f32, 0.0f32);
-        for (&dx, &dy) in patch.gx.iter().zip(&patch.gy) {
-            a11 += dx * dx;
-            a12 += dx * dy;
-            a22 += dy * dy;
-        }
+        let [a11, a12, a22] = [dot(&patch.gx, &patch.gx), dot(&patch.gx, &patch.gy), dot(&patch.gy, &patch.gy)];
         // OpenCV's eigenvalue is in units of (32·gradient)²/2²⁰ per window pixel.
         let min_eig = (a22 + a11 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * n as f32) / 1024.0;
         let det = a11 * a22 - a12 * a12;
@@ -207,12 +216,10 @@ fn track_point(prev: &Pyramid, next: &Pyramid, derivatives: &[(Image<f32>, Image
                 break;
             }
             sample_window(img_j, jx as isize, jy as isize, weights(ox - jx, oy - jy), win, &mut patch.next);
-            let (mut b1, mut b2) = (0.0f32, 0.0f32);
-            for (((&j, &i), &dx), &dy) in patch.next.iter().zip(&patch.intensity).zip(&patch.gx).zip(&patch.gy) {
-                let diff = j - i;
-                b1 += diff * dx;
-                b2 += diff * dy;
+            for (j, &i) in patch.next.iter_mut().zip(&patch.intensity) {
+                *j -= i;
             }
+            let (b1, b2) = (dot(&patch.next, &patch.gx), dot(&patch.next, &patch.gy));
             let delta = [(a12 * b2 - a22 * b1) * inv_det, (a12 * b1 - a11 * b2) * inv_det];
             guess[0] += delta[0];
             guess[1] += delta[1];
