@@ -16,7 +16,7 @@ use crate::photometric::{track_photometric, PhotometricParams};
 use crate::preprocess::{preprocess, Counts, PreprocessParams, Rescaling};
 use crate::rasterizer::{CpuRasterizer, Rasterizer};
 use crate::rendering_modules::{MapRenderer, RenderingModules};
-use crate::tracking::{track, TrackTiming, TrackingFrame, TrackingParams};
+use crate::tracking::{track, MotionModel, TrackTiming, TrackingFrame, TrackingParams};
 use crate::undistort::{intrinsics, Undistorter};
 use crate::{GaussianMap, Result, SlamError};
 use isotherm_sequence::{Pose, Sequence};
@@ -365,7 +365,9 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
             Pose::identity()
         } else {
             let last = poses[poses.len() - 1];
-            let moving = poses.len() >= 2 && !out.frames.last().is_some_and(|f| f.lost);
+            let moving = config.tracking.motion_model == MotionModel::ConstantVelocity
+                && poses.len() >= 2
+                && !out.frames.last().is_some_and(|f| f.lost);
             let prediction = if moving { last * poses[poses.len() - 2].inverse() * last } else { last };
             let tracked = track_frame(moving, &snapshot, &snapshot_renderer, &view, &obs, &prediction, &last, &config, &window, &mut log);
             timing.tracking_ms += t2.elapsed().as_secs_f64() * 1e3;
@@ -487,10 +489,10 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
     Ok(out)
 }
 
-/// Tracks one frame from the constant-velocity prediction. A result with too few inliers, or
-/// one that jumps further from its starting point than `max_jump_m` / `max_jump_deg` (a
-/// diverged solve; five times that when the prediction has no velocity, at the first frame
-/// and after a lost one), is rejected; re-localisation then starts from the previous pose and from
+/// Tracks one frame from the prediction of `tracking.motion_model`. A result with too few
+/// inliers, or one that jumps further from its starting point than `max_jump_m` /
+/// `max_jump_deg` (a diverged solve; five times that when the prediction has no velocity: the
+/// previous-pose model, the first frame, after a lost one), is rejected; re-localisation then starts from the previous pose and from
 /// the newest keyframes, keeping the accepted result with the most inliers. A frame nothing
 /// accepts is lost and keeps the previous pose.
 #[allow(clippy::too_many_arguments)]

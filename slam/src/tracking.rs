@@ -1,6 +1,6 @@
 //! Camera tracking against the Gaussian map (PI-EAT-SLAM §IV.B, Eq. 13):
-//! L_tracking = λ_GE-KLT·L_GE-KLT + λ_geo·L_geo, minimised over camera_from_world from a
-//! constant-velocity prediction.
+//! L_tracking = λ_GE-KLT·L_GE-KLT + λ_geo·L_geo, minimised over camera_from_world from the
+//! previous frame's pose (as MonoGS; [`MotionModel`] says why not a constant-velocity prediction).
 //!
 //! **How the edge residual is made differentiable in the pose.** The GE-KLT matches
 //! ([`crate::ge_klt`]) pair a rendered edge pixel p_rend with an observed edge pixel p_gt, both
@@ -60,6 +60,18 @@ pub enum EdgeResidual {
     DistanceTimesAngle,
 }
 
+/// Where each frame's pose solve starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MotionModel {
+    /// The previous frame's pose (MonoGS). An error the solve leaves is carried over once.
+    PreviousPose,
+    /// The previous pose moved by the last frame-to-frame motion. An error the solve leaves
+    /// enters the next prediction twice, so a few under-corrected frames double it each frame
+    /// (measured: 8 → 25 → 42 → 77 mm on desk-xyz-slow).
+    ConstantVelocity,
+}
+
 /// Tracking parameters.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -68,6 +80,8 @@ pub struct TrackingParams {
     pub lambda_ge_klt: f64,
     /// λ_geo (per m).
     pub lambda_geo: f64,
+    /// Where the solve starts.
+    pub motion_model: MotionModel,
     /// Render-and-match rounds.
     pub outer_iterations: usize,
     /// Gauss–Newton steps per round.
@@ -108,6 +122,7 @@ impl Default for TrackingParams {
         Self {
             lambda_ge_klt: 1.0,
             lambda_geo: 1000.0,
+            motion_model: MotionModel::PreviousPose,
             outer_iterations: 3,
             gauss_newton_iterations: 8,
             convergence: 1e-6,
