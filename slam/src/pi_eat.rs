@@ -316,6 +316,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
     };
     let mut poses: Vec<Pose> = Vec::new(); // camera_from_world of tracked frames
     let mut render_requests: Vec<(usize, Pose)> = Vec::new();
+    let mut stages = TrackTiming::default();
     let total = if config.max_frames == 0 { sequence.frames.len() } else { config.max_frames.min(sequence.frames.len()) };
     for (n, frame) in sequence.frames.iter().take(total).enumerate() {
         progress(n, total);
@@ -371,10 +372,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
             let prediction = if moving { last * poses[poses.len() - 2].inverse() * last } else { last };
             let tracked = track_frame(moving, &snapshot, &snapshot_renderer, &view, &obs, &prediction, &last, &config, &window, &mut log);
             timing.tracking_ms += t2.elapsed().as_secs_f64() * 1e3;
-            timing.tracking_render_ms += log.track_timing.render_ms;
-            timing.tracking_features_ms += log.track_timing.features_ms;
-            timing.tracking_matching_ms += log.track_timing.matching_ms;
-            timing.tracking_solve_ms += log.track_timing.solve_ms;
+            stages += log.track_timing;
             tracked
         };
         let t3 = Instant::now();
@@ -467,6 +465,8 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
     timing.frames = out.trajectory.len();
     timing.wall_s = start.elapsed().as_secs_f64();
     timing.fps = timing.frames as f64 / timing.wall_s.max(1e-9);
+    [timing.tracking_render_ms, timing.tracking_features_ms, timing.tracking_matching_ms, timing.tracking_solve_ms] =
+        [stages.render_ms, stages.features_ms, stages.matching_ms, stages.solve_ms];
     for v in [
         &mut timing.load_ms,
         &mut timing.preprocessing_ms,
@@ -509,50 +509,57 @@ fn track_frame(
     log: &mut FrameLog,
 ) -> Pose {
     let spent = std::cell::Cell::new(TrackTiming::default());
-    let attempt = |initial: &Pose| -> (Pose, usize, f64, bool, usize, [f64; 2]) {
-        let (pose, inliers, loss, lost, depth) = if config.ablation.ge_klt {
+    let attempt = |initial: &Pose| -> Attempt {
+        let (pose, inliers, loss, lost, depth_residuals) = if config.ablation.ge_klt {
             let r = track(map, renderer, view, &obs.tracking, initial, &config.tracking, &config.ge_klt);
-            let s = spent.get();
-            spent.set(TrackTiming {
-                render_ms: s.render_ms + r.timing.render_ms,
-                features_ms: s.features_ms + r.timing.features_ms,
-                matching_ms: s.matching_ms + r.timing.matching_ms,
-                solve_ms: s.solve_ms + r.timing.solve_ms,
-            });
+            let mut s = spent.get();
+            s += r.timing;
+            spent.set(s);
             (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals)
         } else {
             let r = track_photometric(map, renderer, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric);
             (r.camera_from_world, r.pixels, 0.0, r.lost, 0)
         };
         let jump = pose * initial.inverse();
+        let jump = [jump.translation.vector.norm(), jump.rotation.angle().to_degrees()];
         let allowance = if moving && initial == prediction { 1.0 } else { 5.0 };
-        let diverged = !(jump.translation.vector.norm() <= allowance * config.tracking.max_jump_m
-            && jump.rotation.angle().to_degrees() <= allowance * config.tracking.max_jump_deg);
-        (pose, inliers, loss, lost || diverged, depth, [jump.translation.vector.norm(), jump.rotation.angle().to_degrees()])
+        let diverged = !(jump[0] <= allowance * config.tracking.max_jump_m && jump[1] <= allowance * config.tracking.max_jump_deg);
+        Attempt { pose, inliers, loss, depth_residuals, rejected: lost || diverged, jump }
     };
-    let (mut pose, mut inliers, mut loss, mut lost, mut depth, jump) = attempt(prediction);
-    [log.first_jump_m, log.first_jump_deg] = jump;
-    log.first_inliers = inliers;
-    if lost {
+    let first = attempt(prediction);
+    [log.first_jump_m, log.first_jump_deg] = first.jump;
+    log.first_inliers = first.inliers;
+    let mut result = first;
+    if result.rejected {
         let starts = std::iter::once(*previous).chain(window.iter().rev().take(3).map(|k| k.camera_from_world));
-        let mut best: Option<(Pose, usize, f64, usize)> = None;
-        for start in starts {
-            let (p, i, l, still_lost, d, _) = attempt(&start);
-            if !still_lost && best.as_ref().is_none_or(|b| i > b.1) {
-                best = Some((p, i, l, d));
+        let best = starts.map(|start| attempt(&start)).filter(|a| !a.rejected).fold(None::<Attempt>, |best, a| match best {
+            Some(b) if b.inliers >= a.inliers => Some(b),
+            _ => Some(a),
+        });
+        match best {
+            Some(b) => {
+                result = b;
+                log.relocalised = true;
             }
-        }
-        if let Some((p, i, l, d)) = best {
-            (pose, inliers, loss, lost, depth) = (p, i, l, false, d);
-            log.relocalised = true;
-        } else {
-            pose = *previous;
+            None => result.pose = *previous,
         }
     }
     log.track_timing = spent.get();
-    log.inliers = inliers;
-    log.depth_residuals = depth;
-    log.ge_klt_loss = loss;
-    log.lost = lost;
-    pose
+    log.inliers = result.inliers;
+    log.depth_residuals = result.depth_residuals;
+    log.ge_klt_loss = result.loss;
+    log.lost = result.rejected;
+    result.pose
+}
+
+/// One tracking attempt from one start.
+struct Attempt {
+    pose: Pose,
+    inliers: usize,
+    loss: f64,
+    depth_residuals: usize,
+    /// Too few inliers, or a jump beyond the allowance.
+    rejected: bool,
+    /// Distance (m) and angle (degrees) from the start.
+    jump: [f64; 2],
 }

@@ -176,6 +176,15 @@ pub struct TrackTiming {
     pub solve_ms: f64,
 }
 
+impl std::ops::AddAssign for TrackTiming {
+    fn add_assign(&mut self, other: Self) {
+        self.render_ms += other.render_ms;
+        self.features_ms += other.features_ms;
+        self.matching_ms += other.matching_ms;
+        self.solve_ms += other.solve_ms;
+    }
+}
+
 /// What tracking found.
 #[derive(Debug, Clone)]
 pub struct TrackResult {
