@@ -100,6 +100,18 @@ enum Command {
         #[command(flatten)]
         common: RunArgs,
     },
+    /// Ablation table: every scenario under the full system and each ablation switch (K seeds each).
+    Ablation {
+        /// Scenario files or folders of them (each with `[slam] system = "pi-eat"`).
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        /// A variant instead of the built-in switches, `NAME:KEY=VALUE[;KEY=VALUE...]`
+        /// (repeatable; the full system always comes first).
+        #[arg(long = "variant")]
+        variants: Vec<String>,
+        #[command(flatten)]
+        common: RunArgs,
+    },
     /// Score a trajectory estimate against a sequence's exact ground truth (or a reference TUM file).
     Score {
         /// Sequence directory (ground truth re-created from its manifest).
@@ -482,6 +494,35 @@ fn run() -> Result<()> {
             }
             print_results(&results);
             println!("sweep: {} and {}", options.out.join("sweep.csv").display(), options.out.join("sweep.html").display());
+        }
+        Command::Ablation { paths, variants, common } => {
+            anyhow::ensure!(
+                common.system.is_none(),
+                "--system does not go with ablation: variants override the built-in system's configuration"
+            );
+            let options = common.options()?;
+            let files = isotherm::harness::run::collect(&paths)?;
+            anyhow::ensure!(!files.is_empty(), "no scenario files (*.toml) found in {paths:?}");
+            let scenarios = files.iter().map(|f| isotherm::harness::scenario::HarnessScenario::load(f)).collect::<Result<Vec<_>, _>>()?;
+            let variants = if variants.is_empty() {
+                isotherm::harness::ablation::default_variants()
+            } else {
+                let full = isotherm::harness::ablation::default_variants().swap_remove(0);
+                let parsed = variants.iter().map(|v| isotherm::harness::ablation::parse_variant(v)).collect::<Result<Vec<_>, _>>()?;
+                std::iter::once(full).chain(parsed).collect()
+            };
+            let results = isotherm::harness::ablation::ablation(&scenarios, &variants, &options)?;
+            if let Some(shard) = options.shard {
+                println!("shard {}/{}: trials stored in {}", shard.index, shard.count, options.out.join("trials").display());
+                return Ok(());
+            }
+            print!("{}", std::fs::read_to_string(options.out.join("ablation.md")).unwrap_or_default());
+            println!("ablation: {} (also .csv, .json, .html)", options.out.join("ablation.md").display());
+            anyhow::ensure!(
+                results.iter().all(|r| r.verdict != isotherm::harness::judge::Verdict::Error),
+                "some trials errored: see {}",
+                options.out.join("report.html").display()
+            );
         }
         Command::Score {
             sequence,

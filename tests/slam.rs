@@ -122,3 +122,41 @@ fn bad_configurations_name_the_file_line_and_key() {
     assert!(!ok && err.contains("no-sequence"), "{err}");
     assert!(!dir.path().join("o").exists());
 }
+
+#[test]
+fn ablation_runs_every_variant_on_one_cached_sequence_and_tabulates_them() {
+    let dir = TempDir::new("ablation");
+    let scenario = dir.write(
+        "abl.toml",
+        &format!(
+            "{}\n[slam]\nsystem = \"pi-eat\"\nset = [\"output.render_every=4\"]\n\n[evaluation]\nrender_reference = \"pi-eat-preprocessed\"\n\n[criteria]\nate_rmse_m = 0.05\n",
+            SCENARIO.replace("duration_s = 0.6", "duration_s = 0.4")
+        ),
+    );
+    let (out, cache) = (dir.path().join("out"), dir.path().join("cache"));
+    let (ok, stdout, err) =
+        isotherm(&["ablation", s(&scenario), "--variant", "minmax:ablation.sb_rescaling=false", "--out", s(&out), "--cache", s(&cache)]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("| slam-smoke |"), "{stdout}");
+    // Both variants scored from the one sequence in the cache.
+    assert_eq!(
+        std::fs::read_dir(&cache).unwrap().filter(|e| !e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.')).count(),
+        1
+    );
+    let csv = std::fs::read_to_string(out.join("ablation.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    assert_eq!((rows[0][1], rows[1][1]), ("full", "minmax"));
+    assert!(rows.iter().all(|r| r[3] == "ok" && r[4] == "0"), "{csv}");
+    let ate: Vec<f64> = rows.iter().map(|r| r[6].parse().unwrap()).collect();
+    assert!(ate.iter().all(|a| *a < 0.05), "{ate:?}");
+    // The override reached the system: min-max preprocessing tracks differently.
+    assert_ne!(ate[0], ate[1]);
+    let md = std::fs::read_to_string(out.join("ablation.md")).unwrap();
+    assert!(md.contains("| scenario | full | minmax |") && md.contains("ATE / full"), "{md}");
+    assert!(std::fs::read_to_string(out.join("ablation.html")).unwrap().contains("<svg"));
+    // Command templates take no overrides.
+    let external = dir.write("ext.toml", &format!("{SCENARIO}\n[slam]\ncommand = \"true {{sequence}} {{trajectory}}\"\n"));
+    let (ok, _, err) = isotherm(&["ablation", s(&external), "--out", s(&dir.path().join("o2")), "--cache", s(&cache)]);
+    assert!(!ok && err.contains("slam.system"), "{err}");
+}

@@ -13,7 +13,8 @@ use crate::rendering_modules::MapRenderer;
 use crate::se3;
 use isotherm_sequence::Pose;
 
-/// Photometric tracking parameters (MonoGS's rates).
+/// Photometric tracking parameters: MonoGS's rates, its RGB-D `tracking_itr_num` (100) and
+/// the `converged_threshold` of its `update_pose` (1e-4 on the norm of the step).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PhotometricParams {
@@ -38,13 +39,13 @@ pub struct PhotometricParams {
 impl Default for PhotometricParams {
     fn default() -> Self {
         Self {
-            iterations: 60,
+            iterations: 100,
             translation_rate: 1e-3,
             rotation_rate: 3e-3,
             lambda_pho: 0.9,
             lambda_geo: 0.1,
             gradient_threshold: 0.1,
-            convergence: 1e-5,
+            convergence: 1e-4,
             min_pixels: 200,
         }
     }

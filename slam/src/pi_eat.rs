@@ -46,6 +46,26 @@ impl Default for Ablation {
     }
 }
 
+/// One ablation switch of the paper's Table V, as a configuration override of the full system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AblationSwitch {
+    /// Short name (file-safe), e.g. `no-ge-klt`.
+    pub name: &'static str,
+    /// Row label as in the paper, e.g. `w/o GE-KLT`.
+    pub label: &'static str,
+    /// The `--set` override that turns the switch, e.g. `ablation.ge_klt=false`.
+    pub set: &'static str,
+}
+
+/// The ablation switches, in the order of the paper's Table V (the rendering modules are off in
+/// the full system, see [`Ablation::rendering_modules`], so their switch turns them on).
+pub const ABLATION_SWITCHES: [AblationSwitch; 4] = [
+    AblationSwitch { name: "no-sb-rescaling", label: "w/o S-B rescaling", set: "ablation.sb_rescaling=false" },
+    AblationSwitch { name: "no-ge-klt", label: "w/o GE-KLT (photometric)", set: "ablation.ge_klt=false" },
+    AblationSwitch { name: "no-edge-smoothing", label: "w/o e-smoothing", set: "ablation.edge_smoothing=false" },
+    AblationSwitch { name: "with-rendering-modules", label: "with ATF + TCM", set: "ablation.rendering_modules=true" },
+];
+
 /// What is written besides the trajectory.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -562,4 +582,27 @@ struct Attempt {
     rejected: bool,
     /// Distance (m) and angle (degrees) from the start.
     jump: [f64; 2],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_ablation_switch_turns_exactly_its_own_switch() {
+        let full = Ablation::default();
+        for switch in ABLATION_SWITCHES {
+            let (key, value) = switch.set.split_once('=').unwrap();
+            let field = key.strip_prefix("ablation.").unwrap();
+            let config = PiEatConfig::from_toml(std::path::Path::new("t.toml"), &format!("[ablation]\n{field} = {value}\n")).unwrap();
+            let a = config.ablation;
+            let changed = [
+                a.sb_rescaling != full.sb_rescaling,
+                a.ge_klt != full.ge_klt,
+                a.edge_smoothing != full.edge_smoothing,
+                a.rendering_modules != full.rendering_modules,
+            ];
+            assert_eq!(changed.iter().filter(|c| **c).count(), 1, "{}", switch.name);
+        }
+    }
 }

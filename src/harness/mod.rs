@@ -1,8 +1,9 @@
 //! The harness: scenarios with a system under test and pass criteria ([`scenario`]), the
 //! sequence cache ([`cache`]), trials ([`trial`]) run by [`run`], judged by [`judge`], and
 //! reported as JUnit ([`junit`]) and HTML ([`report`], [`plots`]); degradation sweeps
-//! ([`sweep`]) and sharded bulk generation ([`batch`]).
+//! ([`sweep`]), ablation tables ([`ablation`]) and sharded bulk generation ([`batch`]).
 
+pub mod ablation;
 pub mod batch;
 pub mod cache;
 pub mod judge;

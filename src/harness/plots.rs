@@ -1,5 +1,5 @@
 //! SVG plots for reports (plotters' SVG backend): the top view of a trajectory, error series
-//! over time, and metric-against-parameter curves of sweeps.
+//! over time, metric-against-parameter curves of sweeps, and grouped bars of ablations.
 
 use plotters::prelude::*;
 
@@ -140,6 +140,64 @@ pub fn seed_spread(title: &str, y_label: &str, values: &[f64]) -> String {
         let _ = chart.draw_series(
             values.iter().enumerate().map(|(i, &v)| Circle::new((-0.25 + 0.5 * (i as f64 + 0.5) / n, v), 3, ESTIMATE.filled())),
         );
+        let _ = root.present();
+    }
+    svg
+}
+
+/// Colours of the series of a bar chart, in order (then repeated).
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Grouped bars: one group per category, one bar per series (missing values leave a gap).
+pub fn bars(title: &str, y_label: &str, categories: &[String], series: &[(String, Vec<Option<f64>>)]) -> String {
+    let mut svg = String::new();
+    let top = series.iter().flat_map(|(_, v)| v.iter().flatten().copied()).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+    if categories.is_empty() || series.is_empty() || top <= 0.0 {
+        return svg_fallback(title);
+    }
+    let width = (120 + 36 * categories.len() * series.len().max(1)).clamp(460, 1400) as u32;
+    {
+        let root = SVGBackend::with_string(&mut svg, (width, 380)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let n = categories.len();
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..top * 1.1)
+        else {
+            return svg_fallback(title);
+        };
+        let label =
+            |x: &f64| categories.get(x.round().max(0.0) as usize).filter(|_| (x - x.round()).abs() < 1e-6).cloned().unwrap_or_default();
+        let _ = chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&label)
+            .y_desc(y_label)
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw();
+        let bar_width = 0.8 / series.len() as f64;
+        for (k, (name, values)) in series.iter().enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            let left = |c: usize| c as f64 - 0.4 + k as f64 * bar_width;
+            let rects = values.iter().enumerate().filter_map(|(c, v)| {
+                v.filter(|v| v.is_finite()).map(|v| Rectangle::new([(left(c), 0.0), (left(c) + bar_width * 0.9, v)], color.filled()))
+            });
+            if let Ok(drawn) = chart.draw_series(rects) {
+                drawn.label(name.as_str()).legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
+            }
+        }
+        let _ = chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw();
         let _ = root.present();
     }
     svg
