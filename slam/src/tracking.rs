@@ -209,46 +209,70 @@ pub fn render_to_u8(render: &Render<f32>) -> Gray8 {
     Gray8 { width: render.width, height: render.height, data: render.intensity.iter().map(|&v| saturate_u8(v * 255.0)).collect() }
 }
 
-struct Surface {
-    points: Vec<Option<(Vector3<f64>, Vector3<f64>)>>,
+/// A rendered surface point and its unit normal (facing the camera), in the camera frame at T₀.
+#[derive(Debug, Clone, Copy)]
+struct SurfacePoint {
+    point_in_camera: Vector3<f64>,
+    normal_in_camera: Vector3<f64>,
 }
 
-/// Rendered surface points and normals in the camera frame at T₀ (opacity > `min_opacity`).
-fn surface(view: &View, render: &Render<f32>, min_opacity: f64) -> Surface {
-    let k = &view.intrinsics;
-    let (w, h) = (render.width, render.height);
-    let point = |x: usize, y: usize| -> Option<Vector3<f64>> {
+/// Rendered surface points and normals in the camera frame at T₀ (opacity > `min_opacity`),
+/// computed on first use: the depth term looks up a few thousand of the image's pixels.
+struct Surface<'a> {
+    render: &'a Render<f32>,
+    intrinsics: crate::camera::Intrinsics,
+    min_opacity: f64,
+    /// Per pixel: not computed yet (`None`), or the point and normal where there is one.
+    cache: Vec<Option<Option<SurfacePoint>>>,
+}
+
+impl<'a> Surface<'a> {
+    fn new(view: &View, render: &'a Render<f32>, min_opacity: f64) -> Self {
+        Self { render, intrinsics: view.intrinsics, min_opacity, cache: vec![None; render.width * render.height] }
+    }
+
+    fn point(&self, x: usize, y: usize) -> Option<Vector3<f64>> {
+        let (k, w) = (&self.intrinsics, self.render.width);
         let i = y * w + x;
-        let o = f64::from(render.opacity[i]);
-        (o > min_opacity).then(|| {
-            let z = f64::from(render.depth[i]) / o;
+        let o = f64::from(self.render.opacity[i]);
+        (o > self.min_opacity).then(|| {
+            let z = f64::from(self.render.depth[i]) / o;
             Vector3::new((x as f64 + 0.5 - k.cx) / k.fx * z, (y as f64 + 0.5 - k.cy) / k.fy * z, z)
         })
-    };
-    // Normals from neighbours 2 px away: the map inherits the depth sensor's noise, and
-    // adjacent-pixel differences would turn it into random normals.
-    const B: usize = 2;
-    let mut points = vec![None; w * h];
-    for y in B..h.saturating_sub(B) {
-        for x in B..w.saturating_sub(B) {
-            let (Some(p), Some(l), Some(r), Some(u), Some(d)) =
-                (point(x, y), point(x - B, y), point(x + B, y), point(x, y - B), point(x, y + B))
-            else {
-                continue;
-            };
-            // No normal across a depth discontinuity (neighbours more than 5 % away).
-            if [l, r, u, d].iter().any(|q| (q.z - p.z).abs() > 0.05 * p.z) {
-                continue;
-            }
-            let n = (r - l).cross(&(d - u));
-            let norm = n.norm();
-            if norm > 0.0 {
-                let n = n / norm;
-                points[y * w + x] = Some((p, if n.dot(&p) > 0.0 { -n } else { n }));
-            }
-        }
     }
-    Surface { points }
+
+    /// The point and normal at pixel (x, y), if it has both.
+    fn at(&mut self, x: usize, y: usize) -> Option<SurfacePoint> {
+        let i = y * self.render.width + x;
+        if let Some(known) = self.cache[i] {
+            return known;
+        }
+        let value = self.compute(x, y);
+        self.cache[i] = Some(value);
+        value
+    }
+
+    fn compute(&self, x: usize, y: usize) -> Option<SurfacePoint> {
+        // Normals from neighbours 2 px away: the map inherits the depth sensor's noise, and
+        // adjacent-pixel differences would turn it into random normals.
+        const B: usize = 2;
+        let (w, h) = (self.render.width, self.render.height);
+        if x < B || y < B || x + B >= w || y + B >= h {
+            return None;
+        }
+        let (p, l, r, u, d) =
+            (self.point(x, y)?, self.point(x - B, y)?, self.point(x + B, y)?, self.point(x, y - B)?, self.point(x, y + B)?);
+        // No normal across a depth discontinuity (neighbours more than 5 % away).
+        if [l, r, u, d].iter().any(|q| (q.z - p.z).abs() > 0.05 * p.z) {
+            return None;
+        }
+        let n = (r - l).cross(&(d - u));
+        let norm = n.norm();
+        (norm > 0.0).then(|| {
+            let n = n / norm;
+            SurfacePoint { point_in_camera: p, normal_in_camera: if n.dot(&p) > 0.0 { -n } else { n } }
+        })
+    }
 }
 
 /// True when every pixel within 2 px of (x, y) has rendered opacity above `min`.
@@ -341,40 +365,54 @@ fn edge_normal(view: &View, points: &[Option<Point3<f64>>], matches: &[EdgeMatch
     n
 }
 
-fn depth_normal(view0: &View, camera_from_world: &Pose, surface: &Surface, depth_m: &[f32], params: &TrackingParams) -> Normal {
+/// The observed depth pixels (every `depth_stride`-th, depth > 0.01 m) back-projected into the
+/// current camera frame; fixed for the whole frame, so computed once.
+fn observed_points(k: &crate::camera::Intrinsics, depth_m: &[f32], stride: usize) -> Vec<Vector3<f64>> {
+    let (w, h) = (k.width, k.height);
+    let mut points = Vec::new();
+    for y in (0..h).step_by(stride.max(1)) {
+        for x in (0..w).step_by(stride.max(1)) {
+            let d = f64::from(depth_m[y * w + x]);
+            if d > 0.01 {
+                points.push(Vector3::new((x as f64 + 0.5 - k.cx) / k.fx * d, (y as f64 + 0.5 - k.cy) / k.fy * d, d));
+            }
+        }
+    }
+    points
+}
+
+fn depth_normal(
+    view0: &View,
+    camera_from_world: &Pose,
+    surface: &mut Surface,
+    observed: &[Vector3<f64>],
+    params: &TrackingParams,
+) -> Normal {
     let k = &view0.intrinsics;
     let (w, h) = (k.width, k.height);
     // Current camera → camera at T₀.
     let c0_from_c = view0.camera_from_world * camera_from_world.inverse();
     let c_from_c0 = c0_from_c.inverse();
-    let stride = params.depth_stride.max(1);
     let mut samples = Vec::new();
-    for y in (0..h).step_by(stride) {
-        for x in (0..w).step_by(stride) {
-            let d = f64::from(depth_m[y * w + x]);
-            if !(d > 0.01) {
-                continue;
-            }
-            let q = Vector3::new((x as f64 + 0.5 - k.cx) / k.fx * d, (y as f64 + 0.5 - k.cy) / k.fy * d, d);
-            let q0 = c0_from_c * Point3::from(q);
-            if q0.z < 0.01 {
-                continue;
-            }
-            let u = (k.fx * q0.x / q0.z + k.cx).floor();
-            let v = (k.fy * q0.y / q0.z + k.cy).floor();
-            if u < 0.0 || v < 0.0 || u >= w as f64 || v >= h as f64 {
-                continue;
-            }
-            let Some((s0, n0)) = surface.points[v as usize * w + u as usize] else { continue };
-            let s = (c_from_c0 * Point3::from(s0)).coords;
-            let nc = c_from_c0.rotation * n0;
-            let r = nc.dot(&(s - q));
-            if r.abs() > params.depth_gate_m {
-                continue;
-            }
-            let rot = q.cross(&nc);
-            samples.push((Vector6::new(nc.x, nc.y, nc.z, rot.x, rot.y, rot.z), r));
+    for q in observed {
+        let q0 = c0_from_c * Point3::from(*q);
+        if q0.z < 0.01 {
+            continue;
         }
+        let u = (k.fx * q0.x / q0.z + k.cx).floor();
+        let v = (k.fy * q0.y / q0.z + k.cy).floor();
+        if u < 0.0 || v < 0.0 || u >= w as f64 || v >= h as f64 {
+            continue;
+        }
+        let Some(SurfacePoint { point_in_camera: s0, normal_in_camera: n0 }) = surface.at(u as usize, v as usize) else { continue };
+        let s = (c_from_c0 * Point3::from(s0)).coords;
+        let nc = c_from_c0.rotation * n0;
+        let r = nc.dot(&(s - q));
+        if r.abs() > params.depth_gate_m {
+            continue;
+        }
+        let rot = q.cross(&nc);
+        samples.push((Vector6::new(nc.x, nc.y, nc.z, rot.x, rot.y, rot.z), r));
     }
     let mut n = Normal::default();
     let scale = params.lambda_geo / samples.len().max(1) as f64;
@@ -406,6 +444,7 @@ pub fn track(
         timing: TrackTiming::default(),
     };
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
+    let observed = observed_points(&view.intrinsics, &frame.depth_m, params.depth_stride);
     let refine = GeKltParams { klt: KltParams { max_level: params.refine_max_level.min(ge.klt.max_level), ..ge.klt }, ..*ge };
     for round in 0..params.outer_iterations.max(1) {
         let ge = if round == 0 { ge } else { &refine };
@@ -424,7 +463,7 @@ pub fn track(
         result.timing.matching_ms += ms(t);
         let t = Instant::now();
         let points = edge_points_in_world(&view0, &render, &matches, params.min_opacity);
-        let surf = surface(&view0, &render, params.min_opacity);
+        let mut surf = Surface::new(&view0, &render, params.min_opacity);
         result.inliers = matches.len();
         result.stats = stats;
         result.ge_klt_loss = ge_klt_loss(&matches);
@@ -433,7 +472,7 @@ pub fn track(
         for _ in 0..params.gauss_newton_iterations {
             let current = View { camera_from_world: pose, ..*view };
             let edges = edge_normal(&current, &points, &matches, params);
-            let depth = depth_normal(&view0, &pose, &surf, &frame.depth_m, params);
+            let depth = depth_normal(&view0, &pose, &mut surf, &observed, params);
             count = depth.count;
             let h = edges.h + depth.h + Matrix6::identity() * 1e-9;
             let g = edges.g + depth.g;

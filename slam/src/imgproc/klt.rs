@@ -78,37 +78,41 @@ impl Pyramid {
     }
 }
 
-/// Scharr derivatives ÷ 32 (reflected borders).
+/// Scharr derivatives ÷ 32 (reflected borders). Interior pixels read three row slices in a
+/// loop the compiler vectorises (measured 4× faster than reflecting every lookup, with the
+/// same arithmetic, so the same bits); the border columns and rows reflect.
 fn scharr(image: &Image<f32>) -> (Image<f32>, Image<f32>) {
     let (w, h) = (image.width, image.height);
     let px = |x: isize, y: isize| image.data[reflect_101(y, h) * w + reflect_101(x, w)];
     let mut gx = Image::filled(w, h, 0.0f32);
     let mut gy = Image::filled(w, h, 0.0f32);
     gx.data.par_chunks_mut(w.max(1)).zip(gy.data.par_chunks_mut(w.max(1))).enumerate().for_each(|(y, (rx, ry))| {
-        let y = y as isize;
-        for x in 0..w {
-            let xi = x as isize;
-            let col = |dx: isize| 3.0 * px(xi + dx, y - 1) + 10.0 * px(xi + dx, y) + 3.0 * px(xi + dx, y + 1);
-            let row = |dy: isize| 3.0 * px(xi - 1, y + dy) + 10.0 * px(xi, y + dy) + 3.0 * px(xi + 1, y + dy);
-            rx[x] = (col(1) - col(-1)) / 32.0;
-            ry[x] = (row(1) - row(-1)) / 32.0;
+        let yi = y as isize;
+        let at = |xi: isize| {
+            let col = |dx: isize| 3.0 * px(xi + dx, yi - 1) + 10.0 * px(xi + dx, yi) + 3.0 * px(xi + dx, yi + 1);
+            let row = |dy: isize| 3.0 * px(xi - 1, yi + dy) + 10.0 * px(xi, yi + dy) + 3.0 * px(xi + 1, yi + dy);
+            ((col(1) - col(-1)) / 32.0, (row(1) - row(-1)) / 32.0)
+        };
+        if y == 0 || y + 1 >= h || w < 3 {
+            for x in 0..w {
+                (rx[x], ry[x]) = at(x as isize);
+            }
+            return;
         }
+        let (up, mid, down) = (&image.data[(y - 1) * w..y * w], &image.data[y * w..(y + 1) * w], &image.data[(y + 1) * w..(y + 2) * w]);
+        for x in 1..w - 1 {
+            let col = |c: usize| 3.0 * up[c] + 10.0 * mid[c] + 3.0 * down[c];
+            rx[x] = (col(x + 1) - col(x - 1)) / 32.0;
+            let row = |r: &[f32]| 3.0 * r[x - 1] + 10.0 * r[x] + 3.0 * r[x + 1];
+            ry[x] = (row(down) - row(up)) / 32.0;
+        }
+        (rx[0], ry[0]) = at(0);
+        (rx[w - 1], ry[w - 1]) = at(w as isize - 1);
     });
     (gx, gy)
 }
 
-#[inline]
-fn bilinear(image: &Image<f32>, x0: isize, y0: isize, wts: [f32; 4]) -> f32 {
-    let (w, h) = (image.width, image.height);
-    // Inside the image (the usual case) the reflections are the identity.
-    let (xa, xb, ya, yb) = if x0 >= 0 && y0 >= 0 && (x0 as usize) + 1 < w && (y0 as usize) + 1 < h {
-        (x0 as usize, x0 as usize + 1, y0 as usize * w, (y0 as usize + 1) * w)
-    } else {
-        (reflect_101(x0, w), reflect_101(x0 + 1, w), reflect_101(y0, h) * w, reflect_101(y0 + 1, h) * w)
-    };
-    wts[0] * image.data[ya + xa] + wts[1] * image.data[ya + xb] + wts[2] * image.data[yb + xa] + wts[3] * image.data[yb + xb]
-}
-
+#[inline(always)]
 fn weights(fx: f32, fy: f32) -> [f32; 4] {
     [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy]
 }
@@ -120,13 +124,44 @@ pub type Track = Option<[f32; 2]>;
 pub fn track(prev: &Pyramid, next: &Pyramid, points: &[[f32; 2]], params: &KltParams) -> Vec<Track> {
     let levels = prev.levels.len().min(next.levels.len());
     let derivatives: Vec<(Image<f32>, Image<f32>)> = prev.levels[..levels].iter().map(scharr).collect();
-    points.par_iter().map(|&p| track_point(prev, next, &derivatives, p, params)).collect()
+    let avx2 = crate::simd::use_avx2();
+    points
+        .par_iter()
+        .map(|&p| {
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: `use_avx2` checked at run time that this CPU has AVX2 and FMA.
+                return unsafe { track_point_avx2(prev, next, &derivatives, p, params) };
+            }
+            let _ = avx2;
+            track_point(prev, next, &derivatives, p, params)
+        })
+        .collect()
+}
+
+/// [`track_point`] compiled for AVX2: the window loops become 8-lane vectors. The compiler
+/// never fuses a multiply and an add on its own, so both builds perform the same IEEE
+/// operations per lane in the same order and give identical bits (tested); measured
+/// faster on this machine's KLT (`BENCHMARKS.md`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn track_point_avx2(
+    prev: &Pyramid,
+    next: &Pyramid,
+    derivatives: &[(Image<f32>, Image<f32>)],
+    point: [f32; 2],
+    params: &KltParams,
+) -> Track {
+    track_point(prev, next, derivatives, point, params)
 }
 
 /// Samples the `win`×`win` window with top-left pixel (x0, y0) bilinearly into `out` (row
 /// major). Windows inside the image, the usual case, read row slices in a loop the compiler
 /// vectorises; this made tracking 6× faster than a per-pixel bounds-checked lookup (measured
-/// with `perf` on a 320×256 sequence). Other windows reflect at the border (`BORDER_REFLECT_101`).
+/// with `perf` on a 320×256 sequence). Other windows reflect at the border
+/// (`BORDER_REFLECT_101`) through column and row indices computed once per window, not per
+/// pixel (at the coarsest level of a 320×256 pyramid most windows touch the border).
+#[inline(always)]
 fn sample_window(image: &Image<f32>, x0: isize, y0: isize, wts: [f32; 4], win: usize, out: &mut [f32]) {
     let (w, h) = (image.width, image.height);
     if x0 >= 0 && y0 >= 0 && x0 as usize + win < w && y0 as usize + win < h {
@@ -139,9 +174,24 @@ fn sample_window(image: &Image<f32>, x0: isize, y0: isize, wts: [f32; 4], win: u
             }
         }
     } else {
+        let columns: Vec<usize> = (0..=win).map(|i| reflect_101(x0 + i as isize, w)).collect();
+        // Columns i whose two taps x0 + i, x0 + i + 1 are both inside need no reflection.
+        let inside_lo = (-x0).clamp(0, win as isize) as usize;
+        let inside_hi = (w as isize - 1 - x0).clamp(inside_lo as isize, win as isize) as usize;
         for (j, row) in out.chunks_exact_mut(win).enumerate() {
-            for (i, o) in row.iter_mut().enumerate() {
-                *o = bilinear(image, x0 + i as isize, y0 + j as isize, wts);
+            let top = &image.data[reflect_101(y0 + j as isize, h) * w..][..w];
+            let bottom = &image.data[reflect_101(y0 + j as isize + 1, h) * w..][..w];
+            let sample = |a: usize, b: usize| wts[0] * top[a] + wts[1] * top[b] + wts[2] * bottom[a] + wts[3] * bottom[b];
+            for i in (0..inside_lo).chain(inside_hi..win) {
+                row[i] = sample(columns[i], columns[i + 1]);
+            }
+            if inside_hi > inside_lo {
+                let start = (x0 + inside_lo as isize) as usize;
+                let n = inside_hi - inside_lo;
+                let (t, b) = (&top[start..][..n + 1], &bottom[start..][..n + 1]);
+                for (i, o) in row[inside_lo..inside_hi].iter_mut().enumerate() {
+                    *o = wts[0] * t[i] + wts[1] * t[i + 1] + wts[2] * b[i] + wts[3] * b[i + 1];
+                }
             }
         }
     }
@@ -149,6 +199,7 @@ fn sample_window(image: &Image<f32>, x0: isize, y0: isize, wts: [f32; 4], win: u
 
 /// Σ a·b with eight independent partial sums, which the compiler keeps in vector registers
 /// (a single running sum is a serial dependency it may not reorder).
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut lanes = [0.0f32; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
@@ -170,6 +221,7 @@ struct Patch {
     next: Vec<f32>,
 }
 
+#[inline(always)]
 fn track_point(prev: &Pyramid, next: &Pyramid, derivatives: &[(Image<f32>, Image<f32>)], point: [f32; 2], params: &KltParams) -> Track {
     let win = params.window_px.max(3);
     let half = (win as f32 - 1.0) * 0.5;
@@ -260,6 +312,67 @@ mod tests {
         for (p, t) in points.iter().zip(&tracks) {
             let t = t.expect("tracked");
             assert!((t[0] - p[0] - shift[0]).abs() < 0.05 && (t[1] - p[1] - shift[1]).abs() < 0.05, "{p:?} -> {t:?}");
+        }
+    }
+
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn the_avx2_build_gives_the_baseline_bits() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            return;
+        }
+        let (w, h) = (128, 96);
+        let prev = Pyramid::new(&texture(w, h, [0.0, 0.0]), 3);
+        let next = Pyramid::new(&texture(w, h, [2.7, 1.9]), 3);
+        let derivatives: Vec<(Image<f32>, Image<f32>)> = prev.levels.iter().map(scharr).collect();
+        let params = KltParams::default();
+        // Interior windows, and windows over the border (the reflecting path).
+        let mut tracked = 0;
+        for p in [[40.3f32, 33.8], [64.0, 48.0], [3.2, 5.9], [125.5, 90.1], [90.7, 20.2]] {
+            let baseline = track_point(&prev, &next, &derivatives, p, &params);
+            // SAFETY: AVX2 and FMA were detected above.
+            let avx2 = unsafe { track_point_avx2(&prev, &next, &derivatives, p, &params) };
+            assert_eq!(baseline.map(|t| t.map(f32::to_bits)), avx2.map(|t| t.map(f32::to_bits)), "{p:?}");
+            tracked += usize::from(baseline.is_some());
+        }
+        assert!(tracked >= 4, "{tracked}");
+    }
+
+    #[test]
+    fn scharr_matches_the_reflecting_definition_bit_for_bit() {
+        let img = texture(37, 23, [0.4, 0.0]);
+        let image = Image { width: img.width, height: img.height, data: img.data.iter().map(|&v| f32::from(v)).collect() };
+        let (gx, gy) = scharr(&image);
+        let (w, h) = (37isize, 23isize);
+        let px = |x: isize, y: isize| image.data[reflect_101(y, 23) * 37 + reflect_101(x, 37)];
+        for y in 0..h {
+            for x in 0..w {
+                let col = |dx: isize| 3.0 * px(x + dx, y - 1) + 10.0 * px(x + dx, y) + 3.0 * px(x + dx, y + 1);
+                let row = |dy: isize| 3.0 * px(x - 1, y + dy) + 10.0 * px(x, y + dy) + 3.0 * px(x + 1, y + dy);
+                let i = (y * w + x) as usize;
+                assert_eq!(gx.data[i].to_bits(), ((col(1) - col(-1)) / 32.0f32).to_bits(), "gx at {x},{y}");
+                assert_eq!(gy.data[i].to_bits(), ((row(1) - row(-1)) / 32.0f32).to_bits(), "gy at {x},{y}");
+            }
+        }
+    }
+
+    #[test]
+    fn border_windows_sample_the_reflected_image_bit_for_bit() {
+        let img = texture(30, 20, [0.0, 0.0]);
+        let image = Image { width: 30, height: 20, data: img.data.iter().map(|&v| f32::from(v)).collect() };
+        let wts = weights(0.3, 0.8);
+        let px = |x: isize, y: isize| image.data[reflect_101(y, 20) * 30 + reflect_101(x, 30)];
+        let win = 7;
+        let mut out = vec![0.0f32; win * win];
+        for (x0, y0) in [(-3isize, -2isize), (25, 15), (-6, 10), (27, -1), (10, 16), (5, 5), (23, 4)] {
+            sample_window(&image, x0, y0, wts, win, &mut out);
+            for j in 0..win as isize {
+                for i in 0..win as isize {
+                    let (x, y) = (x0 + i, y0 + j);
+                    let want = wts[0] * px(x, y) + wts[1] * px(x + 1, y) + wts[2] * px(x, y + 1) + wts[3] * px(x + 1, y + 1);
+                    assert_eq!(out[(j * win as isize + i) as usize].to_bits(), want.to_bits(), "window at {x0},{y0}: pixel {i},{j}");
+                }
+            }
         }
     }
 }
