@@ -144,11 +144,14 @@ fn ablation_runs_every_variant_on_one_cached_sequence_and_tabulates_them() {
         1
     );
     let csv = std::fs::read_to_string(out.join("ablation.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 2, "{csv}");
-    assert_eq!((rows[0][1], rows[1][1]), ("full", "minmax"));
-    assert!(rows.iter().all(|r| r[3] == "ok" && r[4] == "0"), "{csv}");
-    let ate: Vec<f64> = rows.iter().map(|r| r[6].parse().unwrap()).collect();
+    assert_eq!((rows[0][col("variant")], rows[1][col("variant")]), ("full", "minmax"));
+    assert!(rows.iter().all(|r| r[col("status")] == "ok" && r[col("lost_frames")] == "0"), "{csv}");
+    assert!(rows.iter().all(|r| r[col("fps")].parse::<f64>().unwrap() > 0.0), "{csv}");
+    let ate: Vec<f64> = rows.iter().map(|r| r[col("ate_rmse_m")].parse().unwrap()).collect();
     assert!(ate.iter().all(|a| *a < 0.05), "{ate:?}");
     // The override reached the system: min-max preprocessing tracks differently.
     assert_ne!(ate[0], ate[1]);

@@ -8,7 +8,7 @@
 //!
 //! Writes `ablation.md` (the tables: ATE RMSE per scenario and variant, mean over seeds, with
 //! lost frames; the geometric-mean ATE ratio of each variant to the full system; PSNR/SSIM;
-//! tracking time), `ablation.csv` (one row per trial), `ablation.json`, `ablation.html` (the
+//! tracking time and FPS), `ablation.csv` (one row per trial), `ablation.json`, `ablation.html` (the
 //! tables and a bar chart) and the usual `summary.json` / `report.html`.
 
 use super::run::{self, Job, RunOptions, ScenarioResult};
@@ -113,10 +113,14 @@ struct Cell<'a> {
     trial_lost_frames: Vec<Option<usize>>,
     /// Tracking time per trial, ms per frame (from its `timing.json`, where written).
     trial_tracking_ms: Vec<Option<f64>>,
+    /// Whole-system frames per second per trial (from its `timing.json`, where written).
+    trial_fps: Vec<Option<f64>>,
     /// Lost frames summed over trials.
     lost_frames: Option<usize>,
     /// Mean tracking time over trials, ms per frame.
     tracking_ms: Option<f64>,
+    /// Mean whole-system frames per second over trials.
+    fps: Option<f64>,
 }
 
 impl Cell<'_> {
@@ -144,9 +148,15 @@ fn lost_frames(out: &Path, trial: &Trial) -> Option<usize> {
     Some(lines.filter(|l| l.split(',').nth(column) == Some("1")).count())
 }
 
-fn tracking_ms(out: &Path, trial: &Trial) -> Option<f64> {
+/// A number of the trial's `timing.json` (`tracking_ms`, `fps`, …).
+fn timing(out: &Path, trial: &Trial, key: &str) -> Option<f64> {
     let text = std::fs::read_to_string(out.join(&trial.dir).join("output").join("timing.json")).ok()?;
-    serde_json::from_str::<serde_json::Value>(&text).ok()?.get("tracking_ms")?.as_f64()
+    serde_json::from_str::<serde_json::Value>(&text).ok()?.get(key)?.as_f64()
+}
+
+fn mean(values: &[Option<f64>]) -> Option<f64> {
+    let known: Vec<f64> = values.iter().flatten().copied().collect();
+    (!known.is_empty()).then(|| known.iter().sum::<f64>() / known.len() as f64)
 }
 
 impl<'a> Table<'a> {
@@ -158,15 +168,17 @@ impl<'a> Table<'a> {
                 row.iter()
                     .map(|result| {
                         let trial_lost_frames: Vec<Option<usize>> = result.trials.iter().map(|t| lost_frames(out, t)).collect();
-                        let trial_tracking_ms: Vec<Option<f64>> = result.trials.iter().map(|t| tracking_ms(out, t)).collect();
+                        let trial_tracking_ms: Vec<Option<f64>> = result.trials.iter().map(|t| timing(out, t, "tracking_ms")).collect();
+                        let trial_fps: Vec<Option<f64>> = result.trials.iter().map(|t| timing(out, t, "fps")).collect();
                         let lost: Vec<usize> = trial_lost_frames.iter().flatten().copied().collect();
-                        let ms: Vec<f64> = trial_tracking_ms.iter().flatten().copied().collect();
                         Cell {
                             result,
+                            lost_frames: (!lost.is_empty()).then(|| lost.iter().sum()),
+                            tracking_ms: mean(&trial_tracking_ms),
+                            fps: mean(&trial_fps),
                             trial_lost_frames,
                             trial_tracking_ms,
-                            lost_frames: (!lost.is_empty()).then(|| lost.iter().sum()),
-                            tracking_ms: (!ms.is_empty()).then(|| ms.iter().sum::<f64>() / ms.len() as f64),
+                            trial_fps,
                         }
                     })
                     .collect()
@@ -228,15 +240,18 @@ impl<'a> Table<'a> {
             (Some(p), Some(s)) => format!("{p:.1} / {s:.2}"),
             _ => "—".into(),
         });
-        out += "\nTracking time, ms per frame, mean over seeds (this machine; see BENCHMARKS.md for controlled timings).\n\n";
+        out += "\nTracking ms per frame / whole-system FPS (mapping alongside), mean over seeds, as the trials measured them on this machine (BENCHMARKS.md has controlled timings).\n\n";
         out += &self.header("scenario");
-        out += &self.rows(|c| c.tracking_ms.map_or("—".into(), |m| format!("{m:.0}")));
+        out += &self.rows(|c| match (c.tracking_ms, c.fps) {
+            (Some(m), Some(f)) => format!("{m:.0} / {f:.1}"),
+            _ => "—".into(),
+        });
         out
     }
 
     /// `ablation.csv`: one row per trial.
     pub fn csv(&self) -> String {
-        let mut out = format!("scenario,variant,seed,status,lost_frames,tracking_ms,{}\n", METRICS.join(","));
+        let mut out = format!("scenario,variant,seed,status,lost_frames,tracking_ms,fps,{}\n", METRICS.join(","));
         for (name, row) in self.scenarios.iter().zip(&self.cells) {
             for (variant, cell) in self.variants.iter().zip(row) {
                 for (i, t) in cell.result.trials.iter().enumerate() {
@@ -247,11 +262,12 @@ impl<'a> Table<'a> {
                     };
                     let lost = cell.trial_lost_frames[i].map(|l| l.to_string()).unwrap_or_default();
                     let ms = cell.trial_tracking_ms[i].map(|m| format!("{m:.3}")).unwrap_or_default();
+                    let fps = cell.trial_fps[i].map(|f| format!("{f:.3}")).unwrap_or_default();
                     let metrics: Vec<String> = METRICS
                         .iter()
                         .map(|m| t.score.as_ref().and_then(|s| s.metric(m)).map(|v| format!("{v:.9}")).unwrap_or_default())
                         .collect();
-                    let _ = writeln!(out, "{name},{},{},{status},{lost},{ms},{}", variant.name, t.seed, metrics.join(","));
+                    let _ = writeln!(out, "{name},{},{},{status},{lost},{ms},{fps},{}", variant.name, t.seed, metrics.join(","));
                 }
             }
         }
@@ -268,7 +284,7 @@ impl<'a> Table<'a> {
                     serde_json::json!({
                         "scenario": name, "variant": v.name, "verdict": c.result.verdict.as_str(),
                         "ate_rmse_m": c.mean("ate_rmse_m"), "psnr_db": c.mean("psnr_db"), "ssim": c.mean("ssim"),
-                        "lost_frames": c.lost_frames, "tracking_ms": c.tracking_ms, "trials": c.result.trials.len(),
+                        "lost_frames": c.lost_frames, "tracking_ms": c.tracking_ms, "fps": c.fps, "trials": c.result.trials.len(),
                     })
                 })
             })
