@@ -24,7 +24,7 @@ struct Cli {
 enum Command {
     /// Run PI-EAT-SLAM on a sequence folder.
     Slam {
-        /// Sequence folder.
+        /// Sequence folder, or a ROS 2 bag (folder with metadata.yaml, or an .mcap file).
         sequence: PathBuf,
         /// Output folder (appears only when complete).
         #[arg(long)]
@@ -41,6 +41,18 @@ enum Command {
         /// Replace an existing non-empty output folder.
         #[arg(long)]
         force: bool,
+        /// Kalibr calibration of a bag input (default: calibration.yaml in the bag folder or next to it).
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+        /// Thermal image topic of a bag input (mono16 / 16UC1).
+        #[arg(long, default_value = "/cam0/image_raw")]
+        thermal_topic: String,
+        /// Depth image topic of a bag input (32FC1 m / 16UC1 mm).
+        #[arg(long, default_value = "/depth0/image")]
+        depth_topic: String,
+        /// IMU topic of a bag input.
+        #[arg(long, default_value = "/imu0")]
+        imu_topic: String,
     },
     /// Image operations of the SLAM front end on PNG files.
     Image {
@@ -562,8 +574,9 @@ fn run() -> Result<()> {
             }
         }
         Command::Image { op } => image_op(op)?,
-        Command::Slam { sequence, out, config, set, trajectory, force } => {
-            let options = isotherm::slam_cli::SlamOptions { config, set, force, trajectory };
+        Command::Slam { sequence, out, config, set, trajectory, force, calibration, thermal_topic, depth_topic, imu_topic } => {
+            let topics = isotherm_sequence::bag_reader::BagTopics { thermal: thermal_topic, depth: depth_topic, imu: imu_topic };
+            let options = isotherm::slam_cli::SlamOptions { config, set, force, trajectory, calibration, topics };
             let bar = ProgressBar::new(0);
             if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
                 bar.set_style(

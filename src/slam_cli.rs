@@ -1,4 +1,4 @@
-//! `isotherm slam`: runs PI-EAT-SLAM on a sequence folder and writes its outputs atomically
+//! `isotherm slam`: runs PI-EAT-SLAM on a sequence folder or a ROS 2 bag and writes its outputs atomically
 //! (a staging folder renamed into place when complete):
 //!
 //! - `trajectory.tum`: world_from_camera at every tracked frame (NUC freezes skipped);
@@ -10,6 +10,8 @@
 //! - `rendering_modules.json`: the learned ATF extinction μ (per m) and TCM conduction rate α.
 
 use crate::error::{HarnessError, Result};
+use isotherm_sequence::bag_reader::{is_bag, BagTopics};
+use isotherm_sequence::layout::CALIBRATION;
 use isotherm_sequence::{atomic::StagingDir, records::write_tum, GrayImageF32, Sequence, StampedPose};
 use isotherm_slam::pi_eat::{self, PiEatConfig, SlamOutput};
 use std::fmt::Write as _;
@@ -26,6 +28,33 @@ pub struct SlamOptions {
     pub force: bool,
     /// Also write the trajectory here.
     pub trajectory: Option<PathBuf>,
+    /// Calibration of a bag input (default: `calibration.yaml` in the bag folder or next to it).
+    pub calibration: Option<PathBuf>,
+    /// Topics of a bag input.
+    pub topics: BagTopics,
+}
+
+/// Opens the input: a sequence folder, or a ROS 2 bag (folder with `metadata.yaml`, or an
+/// `.mcap` file) with its calibration.
+pub fn open_input(path: &Path, options: &SlamOptions) -> Result<Sequence> {
+    if !is_bag(path) {
+        return Ok(Sequence::open(path)?);
+    }
+    let calibration = match &options.calibration {
+        Some(c) => c.clone(),
+        None => {
+            let folder = if path.is_file() { path.parent().unwrap_or(Path::new(".")) } else { path };
+            let candidates = [folder.join(CALIBRATION), folder.parent().unwrap_or(Path::new(".")).join(CALIBRATION)];
+            candidates.iter().find(|c| c.is_file()).cloned().ok_or_else(|| {
+                HarnessError::Other(format!(
+                    "{}: a bag needs its calibration: pass --calibration FILE (no {} in the bag folder or next to it)",
+                    path.display(),
+                    CALIBRATION
+                ))
+            })?
+        }
+    };
+    Ok(Sequence::open_bag(path, &calibration, &options.topics)?)
 }
 
 /// Loads the configuration: the file (if any), then the `--set` overrides.
@@ -103,7 +132,7 @@ pub fn write_outputs(dir: &Path, output: &SlamOutput, config: &PiEatConfig) -> R
 /// Runs the system and writes its outputs; returns the run.
 pub fn run(sequence_dir: &Path, out: &Path, options: &SlamOptions, progress: impl FnMut(usize, usize)) -> Result<SlamOutput> {
     let config = load_config(options)?;
-    let sequence = Sequence::open(sequence_dir)?;
+    let sequence = open_input(sequence_dir, options)?;
     let staging = StagingDir::create(out, options.force)?;
     let output = pi_eat::run(&sequence, &config, progress).map_err(|e| HarnessError::Other(format!("{}: {e}", sequence_dir.display())))?;
     write_outputs(staging.path(), &output, &config)?;
@@ -121,7 +150,7 @@ type Field<'a> = &'a dyn Fn(&pi_eat::Timing) -> f64;
 /// per-component milliseconds per frame (median over runs) and FPS, with every run's figure.
 pub fn bench(sequence_dir: &Path, options: &SlamOptions, runs: usize) -> Result<String> {
     let config = load_config(options)?;
-    let sequence = Sequence::open(sequence_dir)?;
+    let sequence = open_input(sequence_dir, options)?;
     let mut timings = Vec::new();
     for _ in 0..runs {
         let output =

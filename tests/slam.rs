@@ -163,3 +163,47 @@ fn ablation_runs_every_variant_on_one_cached_sequence_and_tabulates_them() {
     let (ok, _, err) = isotherm(&["ablation", s(&external), "--out", s(&dir.path().join("o2")), "--cache", s(&cache)]);
     assert!(!ok && err.contains("slam.system"), "{err}");
 }
+
+#[test]
+fn slam_reads_the_ros2_bag_as_it_reads_the_folder() {
+    let dir = TempDir::new("slam-bag");
+    let scenario = dir.write("s.toml", &SCENARIO.replace("duration_s = 0.6", "duration_s = 0.4"));
+    let seq = dir.path().join("seq");
+    let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq)]);
+    assert!(ok, "{err}");
+    let (folder, bag) = (dir.path().join("folder"), dir.path().join("bag"));
+    let (ok, _, err) = isotherm(&["slam", s(&seq), "--out", s(&folder)]);
+    assert!(ok, "{err}");
+    // calibration.yaml is found next to the bag folder.
+    let (ok, _, err) = isotherm(&["slam", s(&seq.join("rosbag")), "--out", s(&bag)]);
+    assert!(ok, "{err}");
+    let read = |p: &Path| std::fs::read_to_string(p.join("trajectory.tum")).unwrap();
+    assert!(read(&folder).lines().count() >= 10);
+    assert_eq!(read(&folder), read(&bag), "the bag's frames, depth and stamps are the folder's");
+
+    // A bag on its own needs --calibration; with it, the .mcap file alone works too.
+    let alone = dir.path().join("alone");
+    std::fs::create_dir(&alone).unwrap();
+    let mcap = std::fs::read_dir(seq.join("rosbag"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .unwrap();
+    let copied = alone.join("rec.mcap");
+    std::fs::copy(&mcap, &copied).unwrap();
+    let (ok, _, err) = isotherm(&["slam", s(&copied), "--out", s(&dir.path().join("o1"))]);
+    assert!(!ok && err.contains("--calibration"), "{err}");
+    let calibration = seq.join("calibration.yaml");
+    let o2 = dir.path().join("o2");
+    let (ok, _, err) = isotherm(&["slam", s(&copied), "--calibration", s(&calibration), "--out", s(&o2), "--set", "max_frames=3"]);
+    assert!(ok, "{err}");
+    // A wrong topic and a truncated file are named, and nothing is written.
+    let o3 = dir.path().join("o3");
+    let (ok, _, err) = isotherm(&["slam", s(&copied), "--calibration", s(&calibration), "--out", s(&o3), "--thermal-topic", "/flir/raw"]);
+    assert!(!ok && err.contains("/flir/raw") && err.contains("rec.mcap"), "{err}");
+    let bytes = std::fs::read(&copied).unwrap();
+    std::fs::write(&copied, &bytes[..bytes.len() / 2]).unwrap();
+    let (ok, _, err) = isotherm(&["slam", s(&copied), "--calibration", s(&calibration), "--out", s(&o3)]);
+    assert!(!ok && err.contains("rec.mcap"), "{err}");
+    assert!(!o3.exists());
+}

@@ -1,4 +1,5 @@
-//! A minimal little-endian CDR (XCDR1) encoder for the ROS 2 messages the bag carries.
+//! A minimal little-endian CDR (XCDR1) encoder and decoder for the ROS 2 messages the bag
+//! carries.
 //!
 //! Hand-written because the messages are few and fixed, and a serde-based CDR crate would
 //! still need the ROS message structs written out; alignment is relative to the end of the
@@ -97,6 +98,80 @@ impl CdrWriter {
     }
 }
 
+/// Reads one CDR-encoded message (little- or big-endian encapsulation); every read checks
+/// the length, so a truncated message is an error, never a panic.
+#[derive(Debug, Clone)]
+pub struct CdrReader<'a> {
+    payload: &'a [u8],
+    offset: usize,
+    little_endian: bool,
+}
+
+impl<'a> CdrReader<'a> {
+    /// Starts after the 4-byte encapsulation header (CDR_LE or CDR_BE).
+    pub fn new(bytes: &'a [u8]) -> Result<Self, String> {
+        let little_endian = match bytes.get(..2) {
+            Some([0x00, 0x01]) => true,
+            Some([0x00, 0x00]) => false,
+            Some(other) => return Err(format!("unknown CDR encapsulation {other:02x?}")),
+            None => return Err("empty message".into()),
+        };
+        let payload = bytes.get(4..).ok_or("message shorter than its CDR header")?;
+        Ok(Self { payload, offset: 0, little_endian })
+    }
+
+    fn take<const N: usize>(&mut self) -> Result<[u8; N], String> {
+        self.offset = self.offset.div_ceil(N) * N;
+        let bytes =
+            self.payload.get(self.offset..self.offset + N).ok_or_else(|| format!("message truncated at byte {}", self.offset + 4))?;
+        self.offset += N;
+        let mut a = [0u8; N];
+        a.copy_from_slice(bytes);
+        if !self.little_endian {
+            a.reverse();
+        }
+        Ok(a)
+    }
+
+    /// Reads a u8.
+    pub fn u8(&mut self) -> Result<u8, String> {
+        Ok(self.take::<1>()?[0])
+    }
+
+    /// Reads a u32.
+    pub fn u32(&mut self) -> Result<u32, String> {
+        self.take::<4>().map(u32::from_le_bytes)
+    }
+
+    /// Reads an i32.
+    pub fn i32(&mut self) -> Result<i32, String> {
+        self.take::<4>().map(i32::from_le_bytes)
+    }
+
+    /// Reads an f64.
+    pub fn f64(&mut self) -> Result<f64, String> {
+        self.take::<8>().map(f64::from_le_bytes)
+    }
+
+    /// Reads a byte sequence (`uint8[]`) without copying.
+    pub fn bytes(&mut self) -> Result<&'a [u8], String> {
+        let n = self.u32()? as usize;
+        let data = self
+            .payload
+            .get(self.offset..self.offset + n)
+            .ok_or_else(|| format!("a {n}-byte sequence runs past the end of the message"))?;
+        self.offset += n;
+        Ok(data)
+    }
+
+    /// Reads a string (length with the NUL terminator, bytes, NUL).
+    pub fn string(&mut self) -> Result<String, String> {
+        let bytes = self.bytes()?;
+        let text = bytes.strip_suffix(&[0]).unwrap_or(bytes);
+        String::from_utf8(text.to_vec()).map_err(|_| "a string is not UTF-8".to_owned())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -112,5 +187,21 @@ mod tests {
         let mut w = CdrWriter::new();
         w.string("ab");
         assert_eq!(w.finish(), vec![0, 1, 0, 0, 3, 0, 0, 0, b'a', b'b', 0]);
+    }
+
+    #[test]
+    fn the_reader_reads_what_the_writer_wrote_and_rejects_truncation() {
+        let mut w = CdrWriter::new();
+        w.header(1_500_000_123, "cam0").u8(7).f64(-2.5).bytes(&[1, 2, 3]).u32(9);
+        let bytes = w.finish();
+        let mut r = CdrReader::new(&bytes).unwrap();
+        assert_eq!((r.i32().unwrap(), r.u32().unwrap(), r.string().unwrap()), (1, 500_000_123, "cam0".to_owned()));
+        assert_eq!((r.u8().unwrap(), r.f64().unwrap(), r.bytes().unwrap(), r.u32().unwrap()), (7, -2.5, &[1u8, 2, 3][..], 9));
+        assert!(r.u8().unwrap_err().contains("truncated"));
+        let mut short = CdrReader::new(&bytes[..bytes.len() - 6]).unwrap();
+        let (_, _, _, _, _) = (short.i32(), short.u32(), short.string(), short.u8(), short.f64());
+        assert!(short.bytes().is_ok());
+        assert!(short.u32().is_err());
+        assert!(CdrReader::new(&[0x07, 0x07, 0, 0]).is_err());
     }
 }

@@ -13,6 +13,7 @@
 
 pub mod atomic;
 pub mod bag;
+pub mod bag_reader;
 pub mod calibration;
 pub mod cdr;
 pub mod error;

@@ -1,11 +1,14 @@
-//! Reading a sequence directory back: the tables eagerly, images on demand.
+//! Reading a sequence back: a sequence directory (the tables eagerly, images on demand), or a
+//! ROS 2 bag with a Kalibr calibration file ([`Sequence::open_bag`], images decoded eagerly).
 
+use crate::bag_reader::{read_bag, BagRecording, BagTopics};
 use crate::layout::*;
 use crate::records::{read_body_csv, read_depth_frames_csv, read_frames_csv, read_imu_csv, read_tum};
 use crate::{
     BodyState, Calibration, DepthFrameRecord, Error, FrameRecord, GrayImageF32, GrayImageU16, ImuSample, Manifest, Result, StampedPose,
 };
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// A sequence on disk. Ground-truth fields are empty for real recordings.
 #[derive(Debug, Clone)]
@@ -26,6 +29,9 @@ pub struct Sequence {
     pub groundtruth_cam0: Vec<StampedPose>,
     /// Ground-truth body states.
     pub groundtruth_body: Vec<BodyState>,
+    /// The decoded images when the sequence was read from a bag (frame records then index
+    /// into it, and their file names are empty).
+    pub bag: Option<Arc<BagRecording>>,
 }
 
 fn optional<T>(path: &Path, read: impl Fn(&Path) -> Result<Vec<T>>) -> Result<Vec<T>> {
@@ -53,16 +59,81 @@ impl Sequence {
             imu: optional(&dir.join(IMU0_DATA), read_imu_csv)?,
             groundtruth_cam0: optional(&dir.join(GT_CAM0_TUM), read_tum)?,
             groundtruth_body: optional(&dir.join(GT_BODY), read_body_csv)?,
+            bag: None,
+        })
+    }
+
+    /// Opens a ROS 2 bag (folder or `.mcap`) with the calibration of `calibration` (Kalibr
+    /// YAML with the thermal constants). Frames are numbered in stamp order; none is flagged
+    /// as a shutter-correction freeze (a bag does not say); there is no ground truth. The
+    /// first-row time assumes the stamp is mid-readout, as isotherm's are.
+    pub fn open_bag(bag: &Path, calibration: &Path, topics: &BagTopics) -> Result<Self> {
+        let calibration = Calibration::read(calibration)?;
+        let recording = read_bag(bag, topics)?;
+        let (w, h) = (calibration.cam0.resolution[0], calibration.cam0.resolution[1]);
+        if let Some(bad) = recording.thermal.iter().find(|f| (f.image.width, f.image.height) != (w, h)) {
+            return Err(Error::Bag {
+                path: recording.path.clone(),
+                message: format!(
+                    "a {}×{} thermal frame (stamp {} ns) does not match the calibration's {w}×{h}",
+                    bad.image.width, bad.image.height, bad.timestamp_ns
+                ),
+            });
+        }
+        let line_time_ns = (calibration.cam0.thermal.line_time_s * 1e9).round() as i64;
+        let frames = recording
+            .thermal
+            .iter()
+            .enumerate()
+            .map(|(index, f)| FrameRecord {
+                index,
+                timestamp_ns: f.timestamp_ns,
+                first_row_ns: f.timestamp_ns - line_time_ns * (h as i64 - 1) / 2,
+                line_time_ns,
+                nuc: false,
+                filename: String::new(),
+            })
+            .collect();
+        let depth_frames = recording
+            .depth
+            .iter()
+            .enumerate()
+            .map(|(index, d)| DepthFrameRecord { index, timestamp_ns: d.timestamp_ns, filename: String::new() })
+            .collect();
+        Ok(Self {
+            dir: bag.to_path_buf(),
+            manifest: None,
+            calibration,
+            frames,
+            depth_frames,
+            imu: recording.imu.clone(),
+            groundtruth_cam0: Vec::new(),
+            groundtruth_body: Vec::new(),
+            bag: Some(Arc::new(recording)),
         })
     }
 
     /// Raw counts of a thermal frame.
     pub fn raw_frame(&self, frame: &FrameRecord) -> Result<GrayImageU16> {
+        if let Some(bag) = &self.bag {
+            return bag
+                .thermal
+                .get(frame.index)
+                .map(|f| f.image.clone())
+                .ok_or_else(|| Error::Bag { path: bag.path.clone(), message: format!("no thermal frame {}", frame.index) });
+        }
         crate::image_io::read_png16(&self.dir.join(CAM0_RAW_DIR).join(&frame.filename))
     }
 
     /// Noisy depth in metres (NaN = invalid) of a depth frame.
     pub fn depth_frame_m(&self, frame: &DepthFrameRecord) -> Result<GrayImageF32> {
+        if let Some(bag) = &self.bag {
+            return bag
+                .depth
+                .get(frame.index)
+                .map(|f| f.image.clone())
+                .ok_or_else(|| Error::Bag { path: bag.path.clone(), message: format!("no depth frame {}", frame.index) });
+        }
         let raw = crate::image_io::read_png16(&self.dir.join(DEPTH0_DIR).join(&frame.filename))?;
         let units = self.calibration.depth0.as_ref().map_or(DEPTH_UNITS_PER_M, |d| d.units_per_m);
         Ok(GrayImageF32 {
