@@ -43,21 +43,38 @@ pub struct Pyramid {
     pub levels: Vec<Image<f32>>,
 }
 
-fn pyr_down(src: &Image<f32>) -> Image<f32> {
+/// One 5-tap [1 4 6 4 1] tap sum at `taps` (left to right, the order of the reference
+/// definition, so every path gives the same bits).
+#[inline(always)]
+fn taps5(t: [f32; 5]) -> f32 {
     const K: [f32; 5] = [1.0, 4.0, 6.0, 4.0, 1.0];
+    K[0] * t[0] + K[1] * t[1] + K[2] * t[2] + K[3] * t[3] + K[4] * t[4]
+}
+
+/// OpenCV's `pyrDown`: the 5×5 binomial kernel ÷ 256 at the even pixels, reflected borders.
+/// Interior pixels read slices directly; only the outer two columns and rows reflect
+/// (reflecting every tap spent a division per tap).
+fn pyr_down(src: &Image<f32>) -> Image<f32> {
     let (w, h) = (src.width, src.height);
     let (dw, dh) = (w.div_ceil(2), h.div_ceil(2));
     // Horizontal pass at the even columns, then vertical at the even rows.
     let mut horizontal = Image::filled(dw, h, 0.0f32);
     horizontal.data.par_chunks_mut(dw.max(1)).enumerate().for_each(|(y, row)| {
+        let line = &src.data[y * w..][..w];
         for (x, o) in row.iter_mut().enumerate() {
-            *o = (0..5).map(|k| K[k] * src.data[y * w + reflect_101(2 * x as isize + k as isize - 2, w)]).sum();
+            let c = 2 * x;
+            *o = if c >= 2 && c + 2 < w {
+                taps5([line[c - 2], line[c - 1], line[c], line[c + 1], line[c + 2]])
+            } else {
+                taps5(std::array::from_fn(|k| line[reflect_101(c as isize + k as isize - 2, w)]))
+            };
         }
     });
     let mut out = Image::filled(dw, dh, 0.0f32);
     out.data.par_chunks_mut(dw.max(1)).enumerate().for_each(|(y, row)| {
+        let rows: [&[f32]; 5] = std::array::from_fn(|k| &horizontal.data[reflect_101(2 * y as isize + k as isize - 2, h) * dw..][..dw]);
         for (x, o) in row.iter_mut().enumerate() {
-            *o = (0..5).map(|k| K[k] * horizontal.data[reflect_101(2 * y as isize + k as isize - 2, h) * dw + x]).sum::<f32>() / 256.0;
+            *o = taps5(std::array::from_fn(|k| rows[k][x])) / 256.0;
         }
     });
     out
@@ -371,6 +388,27 @@ mod tests {
                     let (x, y) = (x0 + i, y0 + j);
                     let want = wts[0] * px(x, y) + wts[1] * px(x + 1, y) + wts[2] * px(x, y + 1) + wts[3] * px(x + 1, y + 1);
                     assert_eq!(out[(j * win as isize + i) as usize].to_bits(), want.to_bits(), "window at {x0},{y0}: pixel {i},{j}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pyr_down_matches_the_reflecting_definition_bit_for_bit() {
+        const K: [f32; 5] = [1.0, 4.0, 6.0, 4.0, 1.0];
+        for (w, h) in [(37usize, 23usize), (8, 6), (5, 4)] {
+            let img = texture(w, h, [0.7, 0.2]);
+            let image = Image { width: w, height: h, data: img.data.iter().map(|&v| f32::from(v) + 0.25).collect() };
+            let down = pyr_down(&image);
+            let (dw, dh) = (w.div_ceil(2), h.div_ceil(2));
+            let horizontal: Vec<f32> = (0..h * dw)
+                .map(|i| (0..5).map(|k| K[k] * image.data[(i / dw) * w + reflect_101(2 * (i % dw) as isize + k as isize - 2, w)]).sum())
+                .collect();
+            for y in 0..dh {
+                for x in 0..dw {
+                    let want =
+                        (0..5).map(|k| K[k] * horizontal[reflect_101(2 * y as isize + k as isize - 2, h) * dw + x]).sum::<f32>() / 256.0;
+                    assert_eq!(down.data[y * dw + x].to_bits(), want.to_bits(), "{w}×{h} at {x},{y}");
                 }
             }
         }
