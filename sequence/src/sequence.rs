@@ -1,7 +1,7 @@
 //! Reading a sequence back: a sequence directory (the tables eagerly, images on demand), or a
 //! ROS 2 bag with a Kalibr calibration file ([`Sequence::open_bag`], images decoded eagerly).
 
-use crate::bag_reader::{read_bag, BagRecording, BagTopics};
+use crate::bag_reader::{read_bag, BagRecording, BagTopics, StampedImage};
 use crate::layout::*;
 use crate::records::{read_body_csv, read_depth_frames_csv, read_frames_csv, read_imu_csv, read_tum};
 use crate::{
@@ -40,6 +40,14 @@ fn optional<T>(path: &Path, read: impl Fn(&Path) -> Result<Vec<T>>) -> Result<Ve
     } else {
         Ok(Vec::new())
     }
+}
+
+/// Image `index` of one of a bag's image lists.
+fn bag_frame<T: Clone>(bag: &BagRecording, images: &[StampedImage<T>], index: usize, what: &str) -> Result<T> {
+    images
+        .get(index)
+        .map(|f| f.image.clone())
+        .ok_or_else(|| Error::Bag { path: bag.path.clone(), message: format!("no {what} frame {index}") })
 }
 
 impl Sequence {
@@ -116,11 +124,7 @@ impl Sequence {
     /// Raw counts of a thermal frame.
     pub fn raw_frame(&self, frame: &FrameRecord) -> Result<GrayImageU16> {
         if let Some(bag) = &self.bag {
-            return bag
-                .thermal
-                .get(frame.index)
-                .map(|f| f.image.clone())
-                .ok_or_else(|| Error::Bag { path: bag.path.clone(), message: format!("no thermal frame {}", frame.index) });
+            return bag_frame(bag, &bag.thermal, frame.index, "thermal");
         }
         crate::image_io::read_png16(&self.dir.join(CAM0_RAW_DIR).join(&frame.filename))
     }
@@ -128,11 +132,7 @@ impl Sequence {
     /// Noisy depth in metres (NaN = invalid) of a depth frame.
     pub fn depth_frame_m(&self, frame: &DepthFrameRecord) -> Result<GrayImageF32> {
         if let Some(bag) = &self.bag {
-            return bag
-                .depth
-                .get(frame.index)
-                .map(|f| f.image.clone())
-                .ok_or_else(|| Error::Bag { path: bag.path.clone(), message: format!("no depth frame {}", frame.index) });
+            return bag_frame(bag, &bag.depth, frame.index, "depth");
         }
         let raw = crate::image_io::read_png16(&self.dir.join(DEPTH0_DIR).join(&frame.filename))?;
         let units = self.calibration.depth0.as_ref().map_or(DEPTH_UNITS_PER_M, |d| d.units_per_m);
