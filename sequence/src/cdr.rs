@@ -198,7 +198,7 @@ mod tests {
         assert_eq!((r.i32().unwrap(), r.u32().unwrap(), r.string().unwrap()), (1, 500_000_123, "cam0".to_owned()));
         assert_eq!((r.u8().unwrap(), r.f64().unwrap(), r.bytes().unwrap(), r.u32().unwrap()), (7, -2.5, &[1u8, 2, 3][..], 9));
         assert!(r.u8().unwrap_err().contains("truncated"));
-        let mut short = CdrReader::new(&bytes[..bytes.len() - 6]).unwrap();
+        let mut short = CdrReader::new(&bytes[..bytes.len() - 4]).unwrap();
         let (_, _, _, _, _) = (short.i32(), short.u32(), short.string(), short.u8(), short.f64());
         assert!(short.bytes().is_ok());
         assert!(short.u32().is_err());
