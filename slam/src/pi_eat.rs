@@ -281,7 +281,14 @@ struct Observation {
 
 type MapperJob = JoinHandle<(MapState, MappingTiming)>;
 
+/// Starts the mapper on its own thread. Its parallel work runs in `pool`, a rayon pool of its
+/// own: in the shared global pool, the tracker's renders and KLT queued behind the mapper's
+/// tasks and took up to 8× longer on sequences with frequent keyframes (measured:
+/// `BENCHMARKS.md`). With separate pools the operating system shares the cores between the
+/// two. Results do not depend on it (deterministic whatever the thread count).
+#[allow(clippy::too_many_arguments)]
 fn spawn_mapper(
+    pool: Arc<rayon::ThreadPool>,
     mut state: MapState,
     window: Vec<Arc<Keyframe>>,
     all: Vec<Arc<Keyframe>>,
@@ -291,7 +298,7 @@ fn spawn_mapper(
     seed: u64,
 ) -> MapperJob {
     std::thread::spawn(move || {
-        let timing = state.optimise(&window, &all, &view.intrinsics, iterations, &params, seed);
+        let timing = pool.install(|| state.optimise(&window, &all, &view.intrinsics, iterations, &params, seed));
         (state, timing)
     })
 }
@@ -323,6 +330,13 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
     let mut snapshot_ids: Arc<Vec<u64>> = Arc::new(Vec::new());
     let mut snapshot_renderer = state.renderer(&config.mapping.rendering);
     let mut job: Option<MapperJob> = None;
+    let mapper_pool = Arc::new(
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(rayon::current_num_threads())
+            .thread_name(|i| format!("isotherm-mapper-{i}"))
+            .build()
+            .map_err(|e| SlamError::Invalid(format!("starting the mapper's threads: {e}")))?,
+    );
     let mut all_keyframes: Vec<Arc<Keyframe>> = Vec::new();
     let mut window: Vec<Arc<Keyframe>> = Vec::new();
     let mut out = SlamOutput {
@@ -447,6 +461,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
             snapshot_renderer = state.renderer(&config.mapping.rendering);
             let iterations = if all_keyframes.len() == 1 { config.mapping.first_iterations } else { config.mapping.iterations };
             job = Some(spawn_mapper(
+                mapper_pool.clone(),
                 std::mem::take(&mut state),
                 window.clone(),
                 all_keyframes.clone(),
