@@ -155,13 +155,17 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
-/// Grouped bars: one group per category, one bar per series (missing values leave a gap).
+/// Grouped bars on a logarithmic value axis (ablations span orders of magnitude): one group
+/// per category, one bar per series; missing and non-positive values leave a gap.
 pub fn bars(title: &str, y_label: &str, categories: &[String], series: &[(String, Vec<Option<f64>>)]) -> String {
     let mut svg = String::new();
-    let top = series.iter().flat_map(|(_, v)| v.iter().flatten().copied()).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+    let values = || series.iter().flat_map(|(_, v)| v.iter().flatten().copied()).filter(|v| v.is_finite() && *v > 0.0);
+    let top = values().fold(0.0f64, f64::max);
+    let bottom = values().fold(f64::INFINITY, f64::min);
     if categories.is_empty() || series.is_empty() || top <= 0.0 {
         return svg_fallback(title);
     }
+    let (y0, y1) = (bottom / 2.0, top * 1.5);
     let width = (120 + 36 * categories.len() * series.len().max(1)).clamp(460, 1400) as u32;
     {
         let root = SVGBackend::with_string(&mut svg, (width, 380)).into_drawing_area();
@@ -172,7 +176,7 @@ pub fn bars(title: &str, y_label: &str, categories: &[String], series: &[(String
             .margin(8)
             .x_label_area_size(40)
             .y_label_area_size(56)
-            .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..top * 1.1)
+            .build_cartesian_2d(-0.5..n as f64 - 0.5, (y0..y1).log_scale())
         else {
             return svg_fallback(title);
         };
@@ -191,7 +195,8 @@ pub fn bars(title: &str, y_label: &str, categories: &[String], series: &[(String
             let color = PALETTE[k % PALETTE.len()];
             let left = |c: usize| c as f64 - 0.4 + k as f64 * bar_width;
             let rects = values.iter().enumerate().filter_map(|(c, v)| {
-                v.filter(|v| v.is_finite()).map(|v| Rectangle::new([(left(c), 0.0), (left(c) + bar_width * 0.9, v)], color.filled()))
+                v.filter(|v| v.is_finite() && *v > 0.0)
+                    .map(|v| Rectangle::new([(left(c), y0), (left(c) + bar_width * 0.9, v)], color.filled()))
             });
             if let Ok(drawn) = chart.draw_series(rects) {
                 drawn.label(name.as_str()).legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
