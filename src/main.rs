@@ -45,13 +45,13 @@ enum Command {
         #[arg(long)]
         calibration: Option<PathBuf>,
         /// Thermal image topic of a bag input (mono16 / 16UC1).
-        #[arg(long, default_value = "/cam0/image_raw")]
+        #[arg(long, default_value = isotherm_sequence::layout::CAM0_TOPIC)]
         thermal_topic: String,
         /// Depth image topic of a bag input (32FC1 m / 16UC1 mm).
-        #[arg(long, default_value = "/depth0/image")]
+        #[arg(long, default_value = isotherm_sequence::layout::DEPTH0_TOPIC)]
         depth_topic: String,
         /// IMU topic of a bag input.
-        #[arg(long, default_value = "/imu0")]
+        #[arg(long, default_value = isotherm_sequence::layout::IMU0_TOPIC)]
         imu_topic: String,
     },
     /// Image operations of the SLAM front end on PNG files.
@@ -344,6 +344,20 @@ impl RunArgs {
     }
 }
 
+/// Scenario files (or folders of them) loaded; at least one.
+fn load_scenarios(paths: &[PathBuf]) -> Result<Vec<isotherm::harness::scenario::HarnessScenario>> {
+    let files = isotherm::harness::run::collect(paths)?;
+    anyhow::ensure!(!files.is_empty(), "no scenario files (*.toml) found in {paths:?}");
+    Ok(files.iter().map(|f| isotherm::harness::scenario::HarnessScenario::load(f)).collect::<Result<Vec<_>, _>>()?)
+}
+
+/// For a sharded run: says where its trials are and returns true (nothing else is written).
+fn shard_stored(options: &isotherm::harness::run::RunOptions) -> bool {
+    let Some(shard) = options.shard else { return false };
+    println!("shard {}/{}: trials stored in {}", shard.index, shard.count, options.out.join("trials").display());
+    true
+}
+
 fn print_results(results: &[isotherm::harness::run::ScenarioResult]) {
     for r in results {
         let ate = r.metrics.get("ate_rmse_m").map(|s| format!("  ATE {:.4} m", s.mean)).unwrap_or_default();
@@ -468,16 +482,12 @@ fn run() -> Result<()> {
         }
         Command::Run { paths, common, junit } => {
             let options = common.options()?;
-            let files = isotherm::harness::run::collect(&paths)?;
-            anyhow::ensure!(!files.is_empty(), "no scenario files (*.toml) found in {paths:?}");
-            let mut jobs = Vec::new();
-            for file in &files {
-                let scenario = isotherm::harness::scenario::HarnessScenario::load(file)?;
-                jobs.push(isotherm::harness::run::Job { name: scenario.name().to_owned(), scenario, parameters: Vec::new() });
-            }
+            let jobs: Vec<_> = load_scenarios(&paths)?
+                .into_iter()
+                .map(|scenario| isotherm::harness::run::Job { name: scenario.name().to_owned(), scenario, parameters: Vec::new() })
+                .collect();
             let results = isotherm::harness::run::execute(&jobs, &options)?;
-            if let Some(shard) = options.shard {
-                println!("shard {}/{}: trials stored in {}", shard.index, shard.count, options.out.join("trials").display());
+            if shard_stored(&options) {
                 return Ok(());
             }
             let out = &options.out;
@@ -500,8 +510,7 @@ fn run() -> Result<()> {
             );
             let axes = isotherm::harness::sweep::axes(&base, &sets)?;
             let results = isotherm::harness::sweep::sweep(&base, &axes, &options)?;
-            if let Some(shard) = options.shard {
-                println!("shard {}/{}: trials stored in {}", shard.index, shard.count, options.out.join("trials").display());
+            if shard_stored(&options) {
                 return Ok(());
             }
             print_results(&results);
@@ -513,25 +522,21 @@ fn run() -> Result<()> {
                 "--system does not go with ablation: variants override the built-in system's configuration"
             );
             let options = common.options()?;
-            let files = isotherm::harness::run::collect(&paths)?;
-            anyhow::ensure!(!files.is_empty(), "no scenario files (*.toml) found in {paths:?}");
-            let scenarios = files.iter().map(|f| isotherm::harness::scenario::HarnessScenario::load(f)).collect::<Result<Vec<_>, _>>()?;
+            let scenarios = load_scenarios(&paths)?;
             let variants = if variants.is_empty() {
                 isotherm::harness::ablation::default_variants()
             } else {
-                let full = isotherm::harness::ablation::default_variants().swap_remove(0);
                 let parsed = variants.iter().map(|v| isotherm::harness::ablation::parse_variant(v)).collect::<Result<Vec<_>, _>>()?;
-                std::iter::once(full).chain(parsed).collect()
+                std::iter::once(isotherm::harness::ablation::full_variant()).chain(parsed).collect()
             };
-            let results = isotherm::harness::ablation::ablation(&scenarios, &variants, &options)?;
-            if let Some(shard) = options.shard {
-                println!("shard {}/{}: trials stored in {}", shard.index, shard.count, options.out.join("trials").display());
+            let run = isotherm::harness::ablation::ablation(&scenarios, &variants, &options)?;
+            if shard_stored(&options) {
                 return Ok(());
             }
-            print!("{}", std::fs::read_to_string(options.out.join("ablation.md")).unwrap_or_default());
+            print!("{}", run.markdown);
             println!("ablation: {} (also .csv, .json, .html)", options.out.join("ablation.md").display());
             anyhow::ensure!(
-                results.iter().all(|r| r.verdict != isotherm::harness::judge::Verdict::Error),
+                run.results.iter().all(|r| r.verdict != isotherm::harness::judge::Verdict::Error),
                 "some trials errored: see {}",
                 options.out.join("report.html").display()
             );

@@ -12,6 +12,7 @@
 //! pixel and 4 per depth pixel: 160 KiB + 320 KiB per 320×256 frame pair).
 
 use crate::cdr::CdrReader;
+use crate::layout::{CAM0_TOPIC, DEPTH0_TOPIC, IMU0_TOPIC};
 use crate::{Error, GrayImageF32, GrayImageU16, ImuSample, Result};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
@@ -30,7 +31,7 @@ pub struct BagTopics {
 impl Default for BagTopics {
     /// The topics isotherm's own bags use.
     fn default() -> Self {
-        Self { thermal: "/cam0/image_raw".into(), depth: "/depth0/image".into(), imu: "/imu0".into() }
+        Self { thermal: CAM0_TOPIC.into(), depth: DEPTH0_TOPIC.into(), imu: IMU0_TOPIC.into() }
     }
 }
 
@@ -143,7 +144,7 @@ impl RawImage<'_> {
     /// The `bytes_per_sample`-wide samples, row by row (rows may be padded to `step`).
     fn samples<const N: usize>(&self) -> std::result::Result<Vec<[u8; N]>, String> {
         let row = self.width * N;
-        if self.step < row || self.data.len() < self.step * self.height.saturating_sub(1) + row * usize::from(self.height > 0) {
+        if self.height > 0 && (self.step < row || self.data.len() < self.step * (self.height - 1) + row) {
             return Err(format!(
                 "{}×{} {} image with step {} needs more than its {} bytes",
                 self.width,
@@ -201,10 +202,13 @@ impl RawImage<'_> {
 fn decode_imu(bytes: &[u8]) -> std::result::Result<ImuSample, String> {
     let mut r = CdrReader::new(bytes)?;
     let timestamp_ns = header_stamp_ns(&mut r)?;
-    let mut skip = |n: usize| (0..n).try_for_each(|_| r.f64().map(|_| ()));
-    skip(4 + 9)?; // orientation and its covariance
-    let gyro = [r.f64()?, r.f64()?, r.f64()?];
-    (0..9).try_for_each(|_| r.f64().map(|_| ()))?;
-    let accel = [r.f64()?, r.f64()?, r.f64()?];
-    Ok(ImuSample { timestamp_ns, gyro_rad_s: Vector3::from(gyro), accel_m_s2: Vector3::from(accel) })
+    let mut vector = |skipped: usize| -> std::result::Result<Vector3<f64>, String> {
+        (0..skipped).try_for_each(|_| r.f64().map(|_| ()))?;
+        Ok(Vector3::new(r.f64()?, r.f64()?, r.f64()?))
+    };
+    // Orientation (4) and its covariance (9) come first, then each vector after the previous
+    // one's covariance (9).
+    let gyro = vector(4 + 9)?;
+    let accel = vector(9)?;
+    Ok(ImuSample { timestamp_ns, gyro_rad_s: gyro, accel_m_s2: accel })
 }

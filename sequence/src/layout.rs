@@ -36,6 +36,12 @@ pub const GT_FPN_DIR: &str = "groundtruth/cam0/fpn";
 pub const GT_DEPTH_DIR: &str = "groundtruth/depth0";
 /// ROS 2 bag folder.
 pub const ROSBAG_DIR: &str = "rosbag";
+/// Bag topic of the thermal counts (`sensor_msgs/Image`, mono16).
+pub const CAM0_TOPIC: &str = "/cam0/image_raw";
+/// Bag topic of the registered depth (`sensor_msgs/Image`, 32FC1 metres).
+pub const DEPTH0_TOPIC: &str = "/depth0/image";
+/// Bag topic of the IMU (`sensor_msgs/Imu`).
+pub const IMU0_TOPIC: &str = "/imu0";
 /// Depth PNG scale (TUM convention).
 pub const DEPTH_UNITS_PER_M: f64 = 5000.0;
 /// EuRoC IMU header line, exactly.

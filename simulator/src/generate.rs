@@ -113,7 +113,7 @@ impl Outputs<'_> {
     fn flush_imu(&mut self, until_ns: i64) -> Result<()> {
         if let (Some(bag), Some(sim)) = (self.bag.as_mut(), self.imu) {
             while self.imu_cursor < sim.measured.len() && sim.measured[self.imu_cursor].timestamp_ns <= until_ns {
-                bag.write_imu("/imu0", "imu0", &sim.measured[self.imu_cursor])?;
+                bag.write_imu(IMU0_TOPIC, "imu0", &sim.measured[self.imu_cursor])?;
                 self.imu_cursor += 1;
             }
         }
@@ -262,12 +262,12 @@ fn write_camera(
         }
         out.flush_imu(stamp_ns)?;
         if let Some(bag) = out.bag.as_mut() {
-            bag.write_mono16("/cam0/image_raw", "cam0", stamp_ns, &raw)?;
+            bag.write_mono16(CAM0_TOPIC, "cam0", stamp_ns, &raw)?;
             bag.write_camera_info("/cam0/camera_info", "cam0", stamp_ns, &calibration)?;
             if let Some(depth) = &depth {
                 let metres: Vec<f32> =
                     depth.iter().map(|&d| if d == 0 { f32::NAN } else { (f64::from(d) / DEPTH_UNITS_PER_M) as f32 }).collect();
-                bag.write_float_image("/depth0/image", "depth0", stamp_ns, w, h, &metres)?;
+                bag.write_float_image(DEPTH0_TOPIC, "depth0", stamp_ns, w, h, &metres)?;
             }
             bag.write_pose("/groundtruth/pose", "world", stamp_ns, &mid_pose)?;
         }
@@ -333,7 +333,7 @@ fn write_metadata(
         resolution: [0, 0],
         t_cam_imu: pose_to_matrix(&scenario.imu.camera_from_imu()),
         timeshift_cam_imu: scenario.imu.timeshift_cam_imu_s,
-        rostopic: "/cam0/image_raw".into(),
+        rostopic: CAM0_TOPIC.into(),
         thermal: ThermalCalibration {
             tau_s: 0.0,
             line_time_s: 0.0,
@@ -356,7 +356,7 @@ fn write_metadata(
             gyroscope_noise_density: imu.gyroscope_noise_density,
             gyroscope_random_walk: imu.gyroscope_random_walk,
             update_rate: imu.rate_hz,
-            rostopic: "/imu0".into(),
+            rostopic: IMU0_TOPIC.into(),
         }),
         depth0: (scenario.depth.enabled && scenario.camera.enabled).then(|| DepthCalibration {
             units_per_m: DEPTH_UNITS_PER_M,
@@ -364,7 +364,7 @@ fn write_metadata(
             max_range_m: scenario.depth.max_range_m,
             noise_a_m: scenario.depth.noise_a_m,
             noise_b_per_m: scenario.depth.noise_b_per_m,
-            rostopic: "/depth0/image".into(),
+            rostopic: DEPTH0_TOPIC.into(),
         }),
     };
     calibration.write(&dir.join(CALIBRATION))?;

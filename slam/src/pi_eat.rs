@@ -375,7 +375,7 @@ pub fn run(sequence: &Sequence, config: &PiEatConfig, mut progress: impl FnMut(u
         let image = preprocess(&counts, &radiometry, &config.preprocess);
         let obs = Observation {
             target: image.data.iter().map(|&v| f32::from(v) / 255.0).collect(),
-            tracking: TrackingFrame::new(image, depth_m, &config.ge_klt),
+            tracking: TrackingFrame::new(image, depth_m, &view.intrinsics, config.tracking.depth_stride, &config.ge_klt),
         };
         let t2 = Instant::now();
         timing.load_ms += (t1 - t0).as_secs_f64() * 1e3;

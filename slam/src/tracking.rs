@@ -152,14 +152,19 @@ pub struct TrackingFrame {
     pub nearest: NearestEdge,
     /// Undistorted depth, m (NaN: none).
     pub depth_m: Vec<f32>,
+    /// Every `tracking.depth_stride`-th depth pixel (depth > 0.01 m) back-projected into the
+    /// camera frame: the depth term's samples, the same for every attempt at this frame.
+    depth_points_in_camera: Vec<Vector3<f64>>,
 }
 
 impl TrackingFrame {
-    /// Features of a preprocessed image and its depth.
-    pub fn new(image: Gray8, depth_m: Vec<f32>, params: &GeKltParams) -> Self {
+    /// Features of a preprocessed image and its depth (`intrinsics` of the undistorted
+    /// images, `depth_stride` as in [`TrackingParams::depth_stride`]).
+    pub fn new(image: Gray8, depth_m: Vec<f32>, intrinsics: &crate::camera::Intrinsics, depth_stride: usize, params: &GeKltParams) -> Self {
         let edges = EdgeImage::new(image, params);
         let nearest = NearestEdge::new(edges.image.width, edges.image.height, &edges.edges);
-        Self { edges, nearest, depth_m }
+        let depth_points_in_camera = observed_points(intrinsics, &depth_m, depth_stride);
+        Self { edges, nearest, depth_m, depth_points_in_camera }
     }
 }
 
@@ -365,8 +370,8 @@ fn edge_normal(view: &View, points: &[Option<Point3<f64>>], matches: &[EdgeMatch
     n
 }
 
-/// The observed depth pixels (every `depth_stride`-th, depth > 0.01 m) back-projected into the
-/// current camera frame; fixed for the whole frame, so computed once.
+/// The observed depth pixels (every `stride`-th, depth > 0.01 m) back-projected into the
+/// camera frame.
 fn observed_points(k: &crate::camera::Intrinsics, depth_m: &[f32], stride: usize) -> Vec<Vector3<f64>> {
     let (w, h) = (k.width, k.height);
     let mut points = Vec::new();
@@ -444,7 +449,6 @@ pub fn track(
         timing: TrackTiming::default(),
     };
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
-    let observed = observed_points(&view.intrinsics, &frame.depth_m, params.depth_stride);
     let refine = GeKltParams { klt: KltParams { max_level: params.refine_max_level.min(ge.klt.max_level), ..ge.klt }, ..*ge };
     for round in 0..params.outer_iterations.max(1) {
         let ge = if round == 0 { ge } else { &refine };
@@ -472,7 +476,7 @@ pub fn track(
         for _ in 0..params.gauss_newton_iterations {
             let current = View { camera_from_world: pose, ..*view };
             let edges = edge_normal(&current, &points, &matches, params);
-            let depth = depth_normal(&view0, &pose, &mut surf, &observed, params);
+            let depth = depth_normal(&view0, &pose, &mut surf, &frame.depth_points_in_camera, params);
             count = depth.count;
             let h = edges.h + depth.h + Matrix6::identity() * 1e-9;
             let g = edges.g + depth.g;

@@ -77,7 +77,13 @@ fn moved() -> Pose {
 fn observe(map: &GaussianMap<f32>, view: &View, truth: &Pose) -> (Vec<f32>, TrackingFrame) {
     let observed = CpuRasterizer.render(map, &View { camera_from_world: *truth, ..*view });
     let depth: Vec<f32> = observed.depth.iter().zip(&observed.opacity).map(|(d, o)| if *o > 0.5 { d / o } else { f32::NAN }).collect();
-    let frame = TrackingFrame::new(render_to_u8(&observed), depth, &GeKltParams::default());
+    let frame = TrackingFrame::new(
+        render_to_u8(&observed),
+        depth,
+        &view.intrinsics,
+        TrackingParams::default().depth_stride,
+        &GeKltParams::default(),
+    );
     (observed.intensity, frame)
 }
 

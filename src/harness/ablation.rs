@@ -30,9 +30,14 @@ pub struct Variant {
     pub set: Vec<String>,
 }
 
+/// The full system (no overrides): the first column of every table.
+pub fn full_variant() -> Variant {
+    Variant { name: "full".into(), label: "full".into(), set: Vec::new() }
+}
+
 /// The full system followed by PI-EAT-SLAM's switches.
 pub fn default_variants() -> Vec<Variant> {
-    let full = Variant { name: "full".into(), label: "full".into(), set: Vec::new() };
+    let full = full_variant();
     let switches = isotherm_slam::pi_eat::ABLATION_SWITCHES.iter().map(|s| Variant {
         name: s.name.into(),
         label: s.label.into(),
@@ -86,41 +91,69 @@ pub fn jobs(scenarios: &[HarnessScenario], variants: &[Variant]) -> Result<Vec<J
     Ok(jobs)
 }
 
-/// Runs the ablation and writes its outputs; returns the results (scenario-major, as [`jobs`]).
-pub fn ablation(scenarios: &[HarnessScenario], variants: &[Variant], options: &RunOptions) -> Result<Vec<ScenarioResult>> {
+/// What [`ablation`] returns.
+#[derive(Debug, Clone)]
+pub struct AblationRun {
+    /// The results, scenario-major as [`jobs`] (empty for a sharded run).
+    pub results: Vec<ScenarioResult>,
+    /// The tables of `ablation.md` (empty for a sharded run).
+    pub markdown: String,
+}
+
+/// Runs the ablation and writes its outputs.
+pub fn ablation(scenarios: &[HarnessScenario], variants: &[Variant], options: &RunOptions) -> Result<AblationRun> {
     let jobs = jobs(scenarios, variants)?;
     let results = run::execute(&jobs, options)?;
     if options.shard.is_some() {
-        return Ok(results);
+        return Ok(AblationRun { results, markdown: String::new() });
     }
     let out = &options.out;
     let table = Table::new(scenarios, variants, &results, out);
-    isotherm_sequence::atomic::write_file(&out.join("ablation.md"), table.markdown().as_bytes())?;
+    let markdown = table.markdown();
+    isotherm_sequence::atomic::write_file(&out.join("ablation.md"), markdown.as_bytes())?;
     isotherm_sequence::atomic::write_file(&out.join("ablation.csv"), table.csv().as_bytes())?;
-    isotherm_sequence::atomic::write_file(&out.join("ablation.html"), table.html().as_bytes())?;
-    let doc =
-        serde_json::json!({ "variants": variants, "cells": table.cells_json(), "summary": run::summary_json(&results, options.seeds) });
-    run::write_json(&out.join("ablation.json"), &doc)?;
-    run::write_json(&out.join("summary.json"), &run::summary_json(&results, options.seeds))?;
+    isotherm_sequence::atomic::write_file(&out.join("ablation.html"), table.html(&markdown).as_bytes())?;
+    let summary = run::summary_json(&results, options.seeds);
+    run::write_json(&out.join("summary.json"), &summary)?;
+    run::write_json(
+        &out.join("ablation.json"),
+        &serde_json::json!({ "variants": variants, "cells": table.cells_json(), "summary": summary }),
+    )?;
     super::report::write(out, "isotherm ablation", &results)?;
-    Ok(results)
+    Ok(AblationRun { results, markdown })
 }
 
-/// One scenario × variant cell: its trials and what the SLAM output says about them.
+/// What a trial's SLAM output folder says about it (each file read once; `None` where the
+/// system did not write it).
+#[derive(Debug, Clone, Copy, Default)]
+struct TrialOutput {
+    /// Lost frames (`frames.csv`).
+    lost_frames: Option<usize>,
+    /// Tracking time, ms per frame (`timing.json`).
+    tracking_ms: Option<f64>,
+    /// Whole-system frames per second (`timing.json`).
+    fps: Option<f64>,
+}
+
+impl TrialOutput {
+    fn read(out: &Path, trial: &Trial) -> Self {
+        let dir = out.join(&trial.dir).join("output");
+        let lost_frames = std::fs::read_to_string(dir.join("frames.csv")).ok().and_then(|text| {
+            let mut lines = text.lines();
+            let column = lines.next()?.split(',').position(|c| c == "lost")?;
+            Some(lines.filter(|l| l.split(',').nth(column) == Some("1")).count())
+        });
+        let timing: Option<serde_json::Value> =
+            std::fs::read_to_string(dir.join("timing.json")).ok().and_then(|text| serde_json::from_str(&text).ok());
+        let number = |key: &str| timing.as_ref().and_then(|t| t.get(key)?.as_f64());
+        Self { lost_frames, tracking_ms: number("tracking_ms"), fps: number("fps") }
+    }
+}
+
+/// One scenario × variant cell: its trials and their outputs (in the same order).
 struct Cell<'a> {
     result: &'a ScenarioResult,
-    /// Lost frames per trial (from its `frames.csv`, where written).
-    trial_lost_frames: Vec<Option<usize>>,
-    /// Tracking time per trial, ms per frame (from its `timing.json`, where written).
-    trial_tracking_ms: Vec<Option<f64>>,
-    /// Whole-system frames per second per trial (from its `timing.json`, where written).
-    trial_fps: Vec<Option<f64>>,
-    /// Lost frames summed over trials.
-    lost_frames: Option<usize>,
-    /// Mean tracking time over trials, ms per frame.
-    tracking_ms: Option<f64>,
-    /// Mean whole-system frames per second over trials.
-    fps: Option<f64>,
+    outputs: Vec<TrialOutput>,
 }
 
 impl Cell<'_> {
@@ -130,6 +163,18 @@ impl Cell<'_> {
 
     fn all_scored(&self) -> bool {
         !self.result.trials.is_empty() && self.result.trials.iter().all(|t| t.outcome == TrialOutcome::Scored)
+    }
+
+    /// Lost frames summed over the trials that report them.
+    fn lost_frames(&self) -> Option<usize> {
+        let known: Vec<usize> = self.outputs.iter().filter_map(|o| o.lost_frames).collect();
+        (!known.is_empty()).then(|| known.iter().sum())
+    }
+
+    /// Mean over the trials that report it.
+    fn output_mean(&self, value: impl Fn(&TrialOutput) -> Option<f64>) -> Option<f64> {
+        let known: Vec<f64> = self.outputs.iter().filter_map(value).collect();
+        (!known.is_empty()).then(|| known.iter().sum::<f64>() / known.len() as f64)
     }
 }
 
@@ -141,24 +186,6 @@ pub struct Table<'a> {
     cells: Vec<Vec<Cell<'a>>>,
 }
 
-fn lost_frames(out: &Path, trial: &Trial) -> Option<usize> {
-    let text = std::fs::read_to_string(out.join(&trial.dir).join("output").join("frames.csv")).ok()?;
-    let mut lines = text.lines();
-    let column = lines.next()?.split(',').position(|c| c == "lost")?;
-    Some(lines.filter(|l| l.split(',').nth(column) == Some("1")).count())
-}
-
-/// A number of the trial's `timing.json` (`tracking_ms`, `fps`, …).
-fn timing(out: &Path, trial: &Trial, key: &str) -> Option<f64> {
-    let text = std::fs::read_to_string(out.join(&trial.dir).join("output").join("timing.json")).ok()?;
-    serde_json::from_str::<serde_json::Value>(&text).ok()?.get(key)?.as_f64()
-}
-
-fn mean(values: &[Option<f64>]) -> Option<f64> {
-    let known: Vec<f64> = values.iter().flatten().copied().collect();
-    (!known.is_empty()).then(|| known.iter().sum::<f64>() / known.len() as f64)
-}
-
 impl<'a> Table<'a> {
     /// The table of `results` (as returned by [`ablation`]); trial outputs are read from `out`.
     pub fn new(scenarios: &[HarnessScenario], variants: &'a [Variant], results: &'a [ScenarioResult], out: &Path) -> Self {
@@ -166,21 +193,7 @@ impl<'a> Table<'a> {
             .chunks(variants.len().max(1))
             .map(|row| {
                 row.iter()
-                    .map(|result| {
-                        let trial_lost_frames: Vec<Option<usize>> = result.trials.iter().map(|t| lost_frames(out, t)).collect();
-                        let trial_tracking_ms: Vec<Option<f64>> = result.trials.iter().map(|t| timing(out, t, "tracking_ms")).collect();
-                        let trial_fps: Vec<Option<f64>> = result.trials.iter().map(|t| timing(out, t, "fps")).collect();
-                        let lost: Vec<usize> = trial_lost_frames.iter().flatten().copied().collect();
-                        Cell {
-                            result,
-                            lost_frames: (!lost.is_empty()).then(|| lost.iter().sum()),
-                            tracking_ms: mean(&trial_tracking_ms),
-                            fps: mean(&trial_fps),
-                            trial_lost_frames,
-                            trial_tracking_ms,
-                            trial_fps,
-                        }
-                    })
+                    .map(|result| Cell { result, outputs: result.trials.iter().map(|t| TrialOutput::read(out, t)).collect() })
                     .collect()
             })
             .collect();
@@ -203,7 +216,7 @@ impl<'a> Table<'a> {
         if !cell.all_scored() {
             text += " ✗";
         }
-        if let Some(lost) = cell.lost_frames.filter(|&l| l > 0) {
+        if let Some(lost) = cell.lost_frames().filter(|&l| l > 0) {
             let _ = write!(text, " ({lost} lost)");
         }
         text
@@ -242,7 +255,7 @@ impl<'a> Table<'a> {
         });
         out += "\nTracking ms per frame / whole-system FPS (mapping alongside), mean over seeds, as the trials measured them on this machine (BENCHMARKS.md has controlled timings).\n\n";
         out += &self.header("scenario");
-        out += &self.rows(|c| match (c.tracking_ms, c.fps) {
+        out += &self.rows(|c| match (c.output_mean(|o| o.tracking_ms), c.output_mean(|o| o.fps)) {
             (Some(m), Some(f)) => format!("{m:.0} / {f:.1}"),
             _ => "—".into(),
         });
@@ -254,15 +267,11 @@ impl<'a> Table<'a> {
         let mut out = format!("scenario,variant,seed,status,lost_frames,tracking_ms,fps,{}\n", METRICS.join(","));
         for (name, row) in self.scenarios.iter().zip(&self.cells) {
             for (variant, cell) in self.variants.iter().zip(row) {
-                for (i, t) in cell.result.trials.iter().enumerate() {
-                    let status = match &t.outcome {
-                        TrialOutcome::Scored => "ok",
-                        TrialOutcome::Failed(_) => "failed",
-                        TrialOutcome::Error(_) => "error",
-                    };
-                    let lost = cell.trial_lost_frames[i].map(|l| l.to_string()).unwrap_or_default();
-                    let ms = cell.trial_tracking_ms[i].map(|m| format!("{m:.3}")).unwrap_or_default();
-                    let fps = cell.trial_fps[i].map(|f| format!("{f:.3}")).unwrap_or_default();
+                for (t, output) in cell.result.trials.iter().zip(&cell.outputs) {
+                    let status = t.outcome.status();
+                    let lost = output.lost_frames.map(|l| l.to_string()).unwrap_or_default();
+                    let ms = output.tracking_ms.map(|m| format!("{m:.3}")).unwrap_or_default();
+                    let fps = output.fps.map(|f| format!("{f:.3}")).unwrap_or_default();
                     let metrics: Vec<String> = METRICS
                         .iter()
                         .map(|m| t.score.as_ref().and_then(|s| s.metric(m)).map(|v| format!("{v:.9}")).unwrap_or_default())
@@ -284,7 +293,7 @@ impl<'a> Table<'a> {
                     serde_json::json!({
                         "scenario": name, "variant": v.name, "verdict": c.result.verdict.as_str(),
                         "ate_rmse_m": c.mean("ate_rmse_m"), "psnr_db": c.mean("psnr_db"), "ssim": c.mean("ssim"),
-                        "lost_frames": c.lost_frames, "tracking_ms": c.tracking_ms, "fps": c.fps, "trials": c.result.trials.len(),
+                        "lost_frames": c.lost_frames(), "tracking_ms": c.output_mean(|o| o.tracking_ms), "fps": c.output_mean(|o| o.fps), "trials": c.result.trials.len(),
                     })
                 })
             })
@@ -292,8 +301,8 @@ impl<'a> Table<'a> {
         serde_json::Value::Array(cells)
     }
 
-    /// `ablation.html`: the markdown tables as HTML and a bar chart of ATE.
-    pub fn html(&self) -> String {
+    /// `ablation.html`: a bar chart of ATE and the tables (`markdown`, from [`Table::markdown`]).
+    pub fn html(&self, markdown: &str) -> String {
         let mut body = String::from("<!DOCTYPE html><html><head><meta charset='utf-8'><title>isotherm ablation</title></head><body style='font-family:sans-serif'><h1>isotherm ablation</h1>");
         let categories: Vec<String> = self.scenarios.clone();
         let series: Vec<(String, Vec<Option<f64>>)> = self
@@ -306,7 +315,7 @@ impl<'a> Table<'a> {
             .collect();
         body += &super::plots::bars("ATE RMSE per scenario and variant", "ATE RMSE [cm]", &categories, &series);
         body += "<pre>";
-        body += &super::report::escape(&self.markdown());
+        body += &super::report::escape(markdown);
         body += "</pre></body></html>\n";
         body
     }

@@ -119,11 +119,7 @@ pub fn csv(axes: &[(String, Vec<toml::Value>)], results: &[ScenarioResult]) -> S
         for t in &r.trials {
             let mut row: Vec<String> = axes.iter().map(|(k, _)| r.parameters.get(k).map(value_label).unwrap_or_default()).collect();
             row.push(t.seed.to_string());
-            row.push(match &t.outcome {
-                super::trial::TrialOutcome::Scored => "ok".into(),
-                super::trial::TrialOutcome::Failed(_) => "failed".into(),
-                super::trial::TrialOutcome::Error(_) => "error".into(),
-            });
+            row.push(t.outcome.status().into());
             row.extend(METRICS.iter().map(|m| t.score.as_ref().and_then(|s| s.metric(m)).map(|v| format!("{v:.9}")).unwrap_or_default()));
             let _ = writeln!(out, "{}", row.join(","));
         }

@@ -25,6 +25,17 @@ pub enum TrialOutcome {
     Error(String),
 }
 
+impl TrialOutcome {
+    /// `ok`, `failed` or `error` (the status column of CSV outputs).
+    pub fn status(&self) -> &'static str {
+        match self {
+            Self::Scored => "ok",
+            Self::Failed(_) => "failed",
+            Self::Error(_) => "error",
+        }
+    }
+}
+
 /// The record of one trial.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Trial {
