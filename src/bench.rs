@@ -3,7 +3,6 @@
 
 use anyhow::{Context, Result};
 use isotherm_sim::generate::{generate, GenerateOptions};
-use isotherm_sim::scenario::LoadedScenario;
 use std::path::Path;
 use std::time::Instant;
 
@@ -33,7 +32,7 @@ pub fn median(mut v: Vec<f64>) -> f64 {
 
 /// Runs `scenario` `runs` times at `width`×`height` with `frames` frames and `threads` threads.
 pub fn run(scenario: &Path, width: usize, height: usize, frames: usize, runs: usize, threads: usize) -> Result<BenchResult> {
-    let mut loaded = LoadedScenario::load(scenario)?;
+    let mut loaded = crate::harness::scenario::HarnessScenario::load(scenario)?.loaded;
     loaded.scenario.camera.width = width;
     loaded.scenario.camera.height = height;
     loaded.scenario.output.ground_truth_images = false;

@@ -5,7 +5,7 @@
 
 use crate::bench::median;
 use isotherm_sequence::Pose;
-use isotherm_slam::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer};
+use isotherm_slam::raster::{CpuRasterizer, PixelGrads, Rasterizer};
 use isotherm_slam::{Gaussian, GaussianMap, Intrinsics, View};
 use std::fmt::Write as _;
 use std::time::Instant;

@@ -73,7 +73,7 @@ impl HarnessError {
 
     /// A configuration error, located in `text` when given.
     pub fn config(file: impl Into<PathBuf>, text: Option<&str>, key: &str, message: impl Into<String>) -> Self {
-        let line = text.and_then(|t| isotherm_sim::config::find_key_line(t, key));
+        let line = text.and_then(|t| isotherm_sequence::toml_text::find_key_line(t, key));
         Self::Config { file: file.into(), line, key: key.to_owned(), message: message.into() }
     }
 }

@@ -3,12 +3,12 @@
 
 use crate::error::{HarnessError, Result};
 use isotherm_sequence::{image_io, Calibration};
-use isotherm_slam::imgproc::bilateral::{bilateral, BilateralParams};
-use isotherm_slam::imgproc::canny::{canny, CannyParams};
-use isotherm_slam::imgproc::clahe::{clahe, ClaheParams};
-use isotherm_slam::imgproc::klt::{track, KltParams, Pyramid};
-use isotherm_slam::imgproc::Gray8;
-use isotherm_slam::preprocess::{preprocess, PreprocessParams, Rescaling};
+use isotherm_slam::frontend::imgproc::bilateral::{bilateral, BilateralParams};
+use isotherm_slam::frontend::imgproc::canny::{canny, CannyParams};
+use isotherm_slam::frontend::imgproc::clahe::{clahe, ClaheParams};
+use isotherm_slam::frontend::imgproc::klt::{track, KltParams, Pyramid};
+use isotherm_slam::frontend::imgproc::Gray8;
+use isotherm_slam::frontend::preprocess::{preprocess, PreprocessParams, Rescaling};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -78,8 +78,11 @@ pub fn run_klt(prev: &Path, next: &Path, points: &Path, output: &Path, params: &
 pub fn run_preprocess(raw: &Path, calibration: &Path, output: &Path, rescaling: Rescaling) -> Result<()> {
     let calibration = Calibration::read(calibration)?;
     let png = image_io::read_png16(raw)?;
-    let image =
-        isotherm_slam::preprocess::Counts { width: png.width, height: png.height, data: png.data.iter().map(|&v| f32::from(v)).collect() };
+    let image = isotherm_slam::frontend::preprocess::Counts {
+        width: png.width,
+        height: png.height,
+        data: png.data.iter().map(|&v| f32::from(v)).collect(),
+    };
     let params = PreprocessParams { rescaling, ..Default::default() };
     write_gray8(output, &preprocess(&image, &calibration.cam0.thermal.radiometry, &params))
 }

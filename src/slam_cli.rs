@@ -12,8 +12,9 @@
 use crate::error::{HarnessError, Result};
 use isotherm_sequence::bag_reader::{is_bag, BagTopics};
 use isotherm_sequence::layout::CALIBRATION;
-use isotherm_sequence::{atomic::StagingDir, records::write_tum, GrayImageF32, Sequence, StampedPose};
-use isotherm_slam::pi_eat::{self, PiEatConfig, SlamOutput};
+use isotherm_sequence::{atomic::StagingDir, records::write_tum, GrayImageF32, Sequence};
+use isotherm_slam::pi_eat::{self, PiEatConfig, PiEatOutput};
+use isotherm_slam::system::SlamOutput;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -81,11 +82,7 @@ pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
         .map_err(|e| HarnessError::Other(if options.set.is_empty() { e.to_string() } else { format!("{e} (with --set overrides)") }))
 }
 
-fn stamped(poses: &[(i64, isotherm_sequence::Pose)]) -> Vec<StampedPose> {
-    poses.iter().map(|&(timestamp_ns, pose)| StampedPose { timestamp_ns, pose }).collect()
-}
-
-fn frames_csv(output: &SlamOutput) -> String {
+fn frames_csv(output: &PiEatOutput) -> String {
     let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians\n");
     for f in &output.frames {
         let _ = writeln!(
@@ -108,17 +105,26 @@ fn frames_csv(output: &SlamOutput) -> String {
     text
 }
 
-/// Writes every output of a run into `dir`.
-pub fn write_outputs(dir: &Path, output: &SlamOutput, config: &PiEatConfig) -> Result<()> {
-    write_tum(&dir.join("trajectory.tum"), &stamped(&output.trajectory))?;
-    write_tum(&dir.join("keyframes.tum"), &stamped(&output.keyframes))?;
-    isotherm_slam::ply::write(&dir.join("map.ply"), &output.map).map_err(|e| HarnessError::Other(e.to_string()))?;
+/// Writes what every system produces: `trajectory.tum`, `keyframes.tum`, `map.ply`,
+/// `renders/NNNNNN.exr`.
+pub fn write_common(dir: &Path, output: &SlamOutput) -> Result<()> {
+    write_tum(&dir.join("trajectory.tum"), &output.trajectory)?;
+    write_tum(&dir.join("keyframes.tum"), &output.keyframes)?;
+    isotherm_slam::mapping::ply::write(&dir.join("map.ply"), &output.map).map_err(|e| HarnessError::Other(e.to_string()))?;
     let renders = dir.join("renders");
     std::fs::create_dir_all(&renders).map_err(|e| HarnessError::io(&renders, e))?;
-    for (index, image) in &output.renders {
+    for render in &output.renders {
+        let image = &render.image;
         let exr = GrayImageF32 { width: image.width, height: image.height, data: image.data.clone() };
-        isotherm_sequence::image_io::write_exr(&renders.join(isotherm_sequence::layout::frame_file_name(*index, "exr")), &exr)?;
+        let name = isotherm_sequence::layout::frame_file_name(render.frame_index, "exr");
+        isotherm_sequence::image_io::write_exr(&renders.join(name), &exr)?;
     }
+    Ok(())
+}
+
+/// Writes every output of a PI-EAT-SLAM run into `dir`.
+pub fn write_outputs(dir: &Path, output: &PiEatOutput, config: &PiEatConfig) -> Result<()> {
+    write_common(dir, &output.common)?;
     isotherm_sequence::atomic::write_file(&dir.join("frames.csv"), frames_csv(output).as_bytes())?;
     let timing = serde_json::to_string_pretty(&output.timing).map_err(|e| HarnessError::Other(e.to_string()))?;
     isotherm_sequence::atomic::write_file(&dir.join("timing.json"), timing.as_bytes())?;
@@ -130,7 +136,7 @@ pub fn write_outputs(dir: &Path, output: &SlamOutput, config: &PiEatConfig) -> R
 }
 
 /// Runs the system and writes its outputs; returns the run.
-pub fn run(sequence_dir: &Path, out: &Path, options: &SlamOptions, progress: impl FnMut(usize, usize)) -> Result<SlamOutput> {
+pub fn run(sequence_dir: &Path, out: &Path, options: &SlamOptions, progress: impl FnMut(usize, usize)) -> Result<PiEatOutput> {
     let config = load_config(options)?;
     let sequence = open_input(sequence_dir, options)?;
     let staging = StagingDir::create(out, options.force)?;
@@ -138,7 +144,7 @@ pub fn run(sequence_dir: &Path, out: &Path, options: &SlamOptions, progress: imp
     write_outputs(staging.path(), &output, &config)?;
     staging.commit()?;
     if let Some(path) = &options.trajectory {
-        write_tum(path, &stamped(&output.trajectory))?;
+        write_tum(path, &output.common.trajectory)?;
     }
     Ok(output)
 }

@@ -130,7 +130,7 @@ fn white_noise_of_known_sigma() {
 fn interpolated_ground_truth_stays_within_its_bound_of_the_exact_one() {
     let dir = common::TempDir::new("gt-interp");
     let scenario = dir.write("s.toml", &common::small_scenario().replace("duration_s = 0.134", "duration_s = 1.0"));
-    let loaded = isotherm_sim::scenario::LoadedScenario::load(&scenario).unwrap();
+    let loaded = isotherm::harness::scenario::HarnessScenario::load(&scenario).unwrap().loaded;
     let out = dir.path().join("seq");
     let options = isotherm_sim::generate::GenerateOptions { out: out.clone(), frames: Some(6), ..Default::default() };
     isotherm_sim::generate::generate(&loaded, &options, &|_, _| {}).unwrap();

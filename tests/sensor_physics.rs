@@ -5,12 +5,11 @@ mod common;
 use common::{small_scenario, TempDir};
 use isotherm_sequence::{image_io, layout, Sequence};
 use isotherm_sim::generate::{generate, GenerateOptions};
-use isotherm_sim::scenario::LoadedScenario;
 use std::path::Path;
 
 fn run(dir: &TempDir, scenario: &str, frames: Option<usize>) -> Sequence {
     let path = dir.write("scenario.toml", scenario);
-    let loaded = LoadedScenario::load(&path).unwrap();
+    let loaded = isotherm::harness::scenario::HarnessScenario::load(&path).unwrap().loaded;
     let out = dir.path().join("seq");
     generate(&loaded, &GenerateOptions { out: out.clone(), force: true, seed: None, frames }, &|_, _| {}).unwrap();
     Sequence::open(&out).unwrap()
@@ -177,7 +176,7 @@ fn files(dir: &Path) -> Vec<std::path::PathBuf> {
 fn outputs_are_byte_identical_with_one_and_two_threads() {
     let dir = TempDir::new("determinism");
     let path = dir.write("scenario.toml", &small_scenario());
-    let loaded = LoadedScenario::load(&path).unwrap();
+    let loaded = isotherm::harness::scenario::HarnessScenario::load(&path).unwrap().loaded;
     let mut trees = Vec::new();
     for threads in [1, 2] {
         let out = dir.path().join(format!("seq{threads}"));

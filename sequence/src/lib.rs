@@ -19,13 +19,15 @@ pub mod cdr;
 pub mod error;
 pub mod image_io;
 pub mod layout;
+pub mod lens;
 pub mod manifest;
 pub mod records;
 pub mod sequence;
+pub mod toml_text;
 
 pub use calibration::{Calibration, CameraCalibration, DepthCalibration, ImuCalibration, Radiometry, ThermalCalibration};
 pub use error::{Error, Result};
 pub use image_io::{GrayImageF32, GrayImageU16};
 pub use manifest::Manifest;
-pub use records::{BodyState, DepthFrameRecord, FrameRecord, ImuSample, Pose, StampedPose};
+pub use records::{seconds_to_ns, BodyState, DepthFrameRecord, FrameRecord, ImuSample, Pose, StampedPose};
 pub use sequence::Sequence;

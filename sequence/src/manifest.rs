@@ -71,7 +71,7 @@ impl Manifest {
     pub fn read(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         toml::from_str(&text).map_err(|e| {
-            let line = e.span().map_or(0, |s| text[..s.start].lines().count().max(1));
+            let line = crate::toml_text::error_line(&text, &e).unwrap_or(0);
             Error::parse(path, line, e.message().to_owned())
         })
     }

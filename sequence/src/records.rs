@@ -73,6 +73,12 @@ pub struct BodyState {
     pub accel_bias_m_s2: Vector3<f64>,
 }
 
+/// Seconds to integer nanoseconds, rounded to the nearest (the one conversion every crate
+/// uses, so a time written in seconds lands on the same nanosecond everywhere).
+pub fn seconds_to_ns(t_s: f64) -> i64 {
+    (t_s * 1e9).round() as i64
+}
+
 /// Formats nanoseconds as seconds with 9 decimals, exactly.
 pub fn format_seconds(timestamp_ns: i64) -> String {
     let sign = if timestamp_ns < 0 { "-" } else { "" };
@@ -88,7 +94,7 @@ pub fn parse_seconds(text: &str) -> Option<i64> {
     };
     if body.contains(['e', 'E']) {
         let value: f64 = text.parse().ok()?;
-        return value.is_finite().then(|| (value * 1e9).round() as i64);
+        return value.is_finite().then(|| seconds_to_ns(value));
     }
     let (whole, frac) = body.split_once('.').unwrap_or((body, ""));
     let whole: i64 = if whole.is_empty() { 0 } else { whole.parse().ok()? };

@@ -88,7 +88,7 @@ impl Sequence {
                 ),
             });
         }
-        let line_time_ns = (calibration.cam0.thermal.line_time_s * 1e9).round() as i64;
+        let line_time_ns = crate::records::seconds_to_ns(calibration.cam0.thermal.line_time_s);
         let frames = recording
             .thermal
             .iter()

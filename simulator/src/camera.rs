@@ -74,10 +74,8 @@ impl PinholeRadtan {
 
     /// Applies radtan distortion to normalised coordinates.
     pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
-        let [k1, k2, p1, p2] = self.distortion;
-        let r2 = x * x + y * y;
-        let radial = 1.0 + k1 * r2 + k2 * r2 * r2;
-        (x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x), y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
+        let [xd, yd] = isotherm_sequence::lens::Radtan::from_coeffs(self.distortion).distort(x, y);
+        (xd, yd)
     }
 
     /// Projects a camera-frame point to pixel coordinates (None behind the camera).

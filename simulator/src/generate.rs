@@ -11,7 +11,6 @@ use crate::adc::{agc, Agc};
 use crate::error::{Result, SimError};
 use crate::imu::ImuSimulation;
 use crate::radiometry::BandRadiance;
-use crate::rolling_shutter::to_ns;
 use crate::scenario::{LoadedScenario, Scenario};
 use crate::scene::Scene;
 use crate::thermal_camera::ThermalCamera;
@@ -20,6 +19,7 @@ use isotherm_sequence::bag::{BagWriter, StaticTransform};
 use isotherm_sequence::calibration::pose_to_matrix;
 use isotherm_sequence::layout::*;
 use isotherm_sequence::manifest::{Counts, Generator};
+use isotherm_sequence::seconds_to_ns;
 use isotherm_sequence::{atomic::StagingDir, DepthFrameRecord};
 use isotherm_sequence::{
     image_io, records, Calibration, CameraCalibration, DepthCalibration, FrameRecord, GrayImageF32, GrayImageU16, ImuCalibration, Manifest,
@@ -168,11 +168,11 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
     let calibration = match &scene {
         Some(scene) => {
             let mut camera = ThermalCamera::new(c, scene, &band, &trajectory, scenario.seed, scenario.duration_s)?;
-            let calibration = write_camera(&scenario, &mut camera, &mut out, n_frames, &camera_from_imu, &mut summary, progress)?;
-            write_moving_objects(&dir, scene, &records::read_tum(&dir.join(GT_CAM0_TUM))?, scenario_timeshift_s(&scenario))?;
+            let written = write_camera(&scenario, &mut camera, &mut out, n_frames, &camera_from_imu, &mut summary, progress)?;
+            write_moving_objects(&dir, scene, &written.timestamps_ns, scenario_timeshift_s(&scenario))?;
             (summary.renders, summary.primary_rays, summary.nuc_events) = (camera.renders, camera.primary_rays, camera.nuc_events());
             summary.edge_probes = camera.edge_probes();
-            Some(calibration)
+            Some(written.calibration)
         }
         None => None,
     };
@@ -203,7 +203,13 @@ fn create_camera_dirs(scenario: &Scenario, dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Simulates and writes every thermal and depth frame; returns the camera calibration.
+/// What [`write_camera`] returns: the camera calibration and the frame timestamps.
+struct CameraWritten {
+    calibration: CameraCalibration,
+    timestamps_ns: Vec<i64>,
+}
+
+/// Simulates and writes every thermal and depth frame.
 fn write_camera(
     scenario: &Scenario,
     camera: &mut ThermalCamera,
@@ -212,7 +218,7 @@ fn write_camera(
     camera_from_imu: &Pose,
     summary: &mut GenerateSummary,
     progress: Progress,
-) -> Result<CameraCalibration> {
+) -> Result<CameraWritten> {
     create_camera_dirs(scenario, &out.dir)?;
     let timeshift_s = if scenario.imu.enabled { scenario.imu.timeshift_cam_imu_s } else { 0.0 };
     let calibration = camera.calibration(camera_from_imu, timeshift_s);
@@ -222,15 +228,15 @@ fn write_camera(
         let frame = camera.frame(k);
         summary.nuc_frames += usize::from(frame.frozen);
         let t_mid = frame.readout.mid_s(w, h);
-        let stamp_ns = to_ns(t_mid - timeshift_s);
+        let stamp_ns = seconds_to_ns(t_mid - timeshift_s);
         let filename = frame_file_name(k, "png");
         let raw = GrayImageU16 { width: w, height: h, data: frame.counts };
         image_io::write_png16(&out.dir.join(CAM0_RAW_DIR).join(&filename), &raw)?;
         if let Some(agc_image) = agc(scenario.camera.adc.agc, &raw.data, camera.adc.max_count as u16) {
             image_io::write_png8(&out.dir.join(CAM0_AGC_DIR).join(&filename), w, h, &agc_image)?;
         }
-        let line_time_ns = to_ns(scenario.camera.microbolometer.line_time_s);
-        let first_row_ns = to_ns(frame.readout.first_row_s - timeshift_s);
+        let line_time_ns = seconds_to_ns(scenario.camera.microbolometer.line_time_s);
+        let first_row_ns = seconds_to_ns(frame.readout.first_row_s - timeshift_s);
         frames.push(FrameRecord {
             index: k,
             timestamp_ns: stamp_ns,
@@ -280,7 +286,7 @@ fn write_camera(
     records::write_tum(&out.dir.join(GT_CAM0_TUM), &gt_poses)?;
     summary.frames = n_frames;
     summary.depth_frames = depth_frames.len();
-    Ok(calibration)
+    Ok(CameraWritten { calibration, timestamps_ns: gt_poses.iter().map(|p| p.timestamp_ns).collect() })
 }
 
 fn scenario_timeshift_s(scenario: &Scenario) -> f64 {
@@ -293,7 +299,7 @@ fn scenario_timeshift_s(scenario: &Scenario) -> f64 {
 
 /// Ground truth of the moving objects: world_from_object at every camera timestamp (the
 /// mid-exposure time of the frame), one `groundtruth/objects/NAME.tum` each.
-fn write_moving_objects(dir: &Path, scene: &Scene, camera_poses: &[StampedPose], timeshift_s: f64) -> Result<()> {
+fn write_moving_objects(dir: &Path, scene: &Scene, timestamps_ns: &[i64], timeshift_s: f64) -> Result<()> {
     let moving: Vec<_> = scene.objects.iter().filter(|o| o.motion.is_some()).collect();
     if moving.is_empty() {
         return Ok(());
@@ -301,11 +307,11 @@ fn write_moving_objects(dir: &Path, scene: &Scene, camera_poses: &[StampedPose],
     let folder = dir.join(GT_OBJECTS_DIR);
     isotherm_sequence::atomic::create_dir(&folder)?;
     for object in moving {
-        let poses: Vec<StampedPose> = camera_poses
+        let poses: Vec<StampedPose> = timestamps_ns
             .iter()
-            .map(|p| StampedPose {
-                timestamp_ns: p.timestamp_ns,
-                pose: object.object_from_world_at(p.timestamp_ns as f64 * 1e-9 + timeshift_s).inverse(),
+            .map(|&timestamp_ns| StampedPose {
+                timestamp_ns,
+                pose: object.object_from_world_at(timestamp_ns as f64 * 1e-9 + timeshift_s).inverse(),
             })
             .collect();
         let name: String = object.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();

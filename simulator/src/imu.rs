@@ -185,7 +185,7 @@ pub fn simulate(config: &ImuConfig, trajectory: &Trajectory, duration_s: f64, se
     let (mut measured, mut clean, mut body) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
     for k in 0..n {
         let t = k as f64 * dt;
-        let timestamp_ns = crate::rolling_shutter::to_ns(t);
+        let timestamp_ns = isotherm_sequence::seconds_to_ns(t);
         let s = trajectory.sample(t);
         let r_wc = s.world_from_camera.rotation;
         let omega_w = r_wc * s.angular_velocity_in_camera_rad_s;

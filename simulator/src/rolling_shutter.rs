@@ -30,8 +30,3 @@ impl Readout {
         self.time_s(width - 1, height - 1) - self.first_row_s
     }
 }
-
-/// Seconds to integer nanoseconds.
-pub fn to_ns(t_s: f64) -> i64 {
-    (t_s * 1e9).round() as i64
-}

@@ -162,20 +162,6 @@ pub struct Scenario {
     /// What to write.
     #[serde(default)]
     pub output: OutputConfig,
-    /// Harness tables (`[slam]`, `[evaluation]`, `[criteria]`, `[sweep]`): carried through
-    /// unread by the simulator, interpreted by the `isotherm` harness, and never part of the
-    /// resolved scenario stored in a manifest.
-    #[serde(default, skip_serializing)]
-    pub slam: Option<toml::Table>,
-    /// See [`Scenario::slam`].
-    #[serde(default, skip_serializing)]
-    pub evaluation: Option<toml::Table>,
-    /// See [`Scenario::slam`].
-    #[serde(default, skip_serializing)]
-    pub criteria: Option<toml::Table>,
-    /// See [`Scenario::slam`].
-    #[serde(default, skip_serializing)]
-    pub sweep: Option<toml::Table>,
 }
 
 /// A scenario with where it came from.

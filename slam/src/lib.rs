@@ -3,39 +3,30 @@
 //! Thermal SLAM on 3D Gaussian splatting. It reads sequences through `isotherm-sequence` and
 //! never depends on the simulator: it must run on real recordings and never sees ground truth.
 //!
-//! The core is a differentiable rasterizer of single-channel (thermal) Gaussians with
-//! camera-pose gradients ([`rasterizer`]), verified against a brute-force renderer
-//! ([`reference`](mod@reference)) and finite differences, plus the optimiser ([`optim`]) and 3DGS PLY maps
-//! ([`ply`]).
+//! Folders by concept, so a stage is found by its name:
+//! - [`raster`]: the differentiable single-channel Gaussian rasterizer behind the
+//!   [`Rasterizer`] seam (the CPU backend, its brute-force reference, the [`Backend`] key);
+//! - [`frontend`]: undistortion, preprocessing, OpenCV-conformant image operations, GE-KLT;
+//! - [`mapping`]: the map state, densification and pruning, losses, optimisers, PLY maps;
+//! - [`trajectory`]: SE(3) and the continuous-time trajectory;
+//! - [`system`]: the life cycle every system follows (`observe` each frame, then `finish`)
+//!   and the driver that feeds it a sequence;
+//! - one folder per system: [`pi_eat`] (PI-EAT-SLAM, thermal + depth).
 
 // Small fixed-size matrix algebra (2×2, 3×3, 2×3) reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 
-pub mod camera;
-pub mod e_smooth;
+pub mod cpu_features;
 pub mod error;
-pub mod gaussians;
-pub mod ge_klt;
-pub mod imgproc;
-pub mod keyframes;
+pub mod frontend;
 pub mod mapping;
-pub mod optim;
-pub mod photometric;
 pub mod pi_eat;
-pub mod ply;
-pub mod preprocess;
-pub mod projection;
-pub mod rasterizer;
+pub mod raster;
 pub mod real;
-pub mod reference;
-pub mod rendering_modules;
-pub mod se3;
-mod simd;
-pub mod tiles;
-pub mod tracking;
-pub mod undistort;
+pub mod system;
+pub mod trajectory;
 
-pub use camera::{Intrinsics, View};
 pub use error::{Result, SlamError};
-pub use gaussians::{Gaussian, GaussianMap};
-pub use rasterizer::{CpuRasterizer, Gradients, PixelGrads, Rasterizer, Render};
+pub use raster::camera::{Intrinsics, View};
+pub use raster::gaussians::{Gaussian, GaussianMap};
+pub use raster::{Backend, CpuRasterizer, Gradients, PixelGrads, Rasterizer, Render};

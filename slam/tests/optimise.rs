@@ -5,9 +5,10 @@ mod common;
 
 use common::{scene, Rng};
 use isotherm_sequence::Pose;
-use isotherm_slam::optim::{LearningRates, MapAdam, PoseAdam};
-use isotherm_slam::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer};
-use isotherm_slam::{se3, GaussianMap, Intrinsics, View};
+use isotherm_slam::mapping::optim::{LearningRates, MapAdam, PoseAdam};
+use isotherm_slam::raster::{CpuRasterizer, PixelGrads, Rasterizer};
+use isotherm_slam::trajectory::se3;
+use isotherm_slam::{GaussianMap, Intrinsics, View};
 use nalgebra::{Translation3, UnitQuaternion};
 
 fn views(width: usize, height: usize) -> Vec<View> {

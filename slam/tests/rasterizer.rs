@@ -4,8 +4,10 @@
 mod common;
 
 use common::{scene, view, Rng};
-use isotherm_slam::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer};
-use isotherm_slam::{reference, se3, Gaussian, GaussianMap, View};
+use isotherm_slam::raster::reference;
+use isotherm_slam::raster::{CpuRasterizer, PixelGrads, Rasterizer};
+use isotherm_slam::trajectory::se3;
+use isotherm_slam::{Gaussian, GaussianMap, View};
 
 /// Every backend runs the same tests; a GPU backend is added here.
 fn backends() -> Vec<(&'static str, Box<dyn Rasterizer<f64>>)> {

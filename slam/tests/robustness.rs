@@ -3,8 +3,9 @@
 mod common;
 
 use common::{scene, view, Rng};
-use isotherm_slam::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer};
-use isotherm_slam::{ply, Gaussian, GaussianMap};
+use isotherm_slam::mapping::ply;
+use isotherm_slam::raster::{CpuRasterizer, PixelGrads, Rasterizer};
+use isotherm_slam::{Gaussian, GaussianMap};
 
 #[test]
 fn outputs_and_gradients_stay_finite_on_extreme_scenes() {

@@ -4,12 +4,12 @@
 //! pose.
 
 use isotherm_sequence::Pose;
-use isotherm_slam::ge_klt::GeKltParams;
-use isotherm_slam::mapping::{Keyframe, MapState, MappingParams};
-use isotherm_slam::photometric::{track_photometric, PhotometricParams};
-use isotherm_slam::rasterizer::{CpuRasterizer, Rasterizer};
-use isotherm_slam::rendering_modules::MapRenderer;
-use isotherm_slam::tracking::{render_to_u8, track, TrackingFrame, TrackingParams};
+use isotherm_slam::frontend::ge_klt::GeKltParams;
+use isotherm_slam::mapping::map_state::{Keyframe, MapState, MappingParams};
+use isotherm_slam::mapping::rendering_modules::MapRenderer;
+use isotherm_slam::pi_eat::photometric::{track_photometric, PhotometricParams};
+use isotherm_slam::pi_eat::tracking::{render_to_u8, track, TrackingFrame, TrackingParams};
+use isotherm_slam::raster::{CpuRasterizer, Rasterizer};
 use isotherm_slam::{GaussianMap, Intrinsics, View};
 use nalgebra::{Translation3, UnitQuaternion};
 

@@ -94,7 +94,7 @@ impl GroundTruth {
         let timeshift_s = sequence.calibration.cam0.timeshift_cam_imu;
         let (samples, source) = if sequence.groundtruth_body.len() >= 2 {
             let body_from_camera = sequence.calibration.cam0.camera_from_imu().inverse();
-            let shift_ns = (timeshift_s * 1e9).round() as i64;
+            let shift_ns = isotherm_sequence::seconds_to_ns(timeshift_s);
             let samples = sequence
                 .groundtruth_body
                 .iter()

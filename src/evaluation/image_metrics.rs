@@ -102,13 +102,13 @@ pub struct ImageScores {
 /// preprocessing; in [0, 1].
 pub fn pi_eat_preprocessed(sequence: &Sequence, radiance: &GrayImageF32) -> GrayImageF32 {
     let thermal = &sequence.calibration.cam0.thermal;
-    let counts = isotherm_slam::preprocess::Counts {
+    let counts = isotherm_slam::frontend::preprocess::Counts {
         width: radiance.width,
         height: radiance.height,
         data: radiance.data.iter().map(|&l| (thermal.counts_offset + thermal.counts_per_radiance * f64::from(l)) as f32).collect(),
     };
-    let undistorted = isotherm_slam::undistort::Undistorter::new(&sequence.calibration.cam0).bilinear(&counts);
-    let image = isotherm_slam::preprocess::preprocess(&undistorted, &thermal.radiometry, &Default::default());
+    let undistorted = isotherm_slam::frontend::undistort::Undistorter::new(&sequence.calibration.cam0).bilinear(&counts);
+    let image = isotherm_slam::frontend::preprocess::preprocess(&undistorted, &thermal.radiometry, &Default::default());
     GrayImageF32 { width: image.width, height: image.height, data: image.data.iter().map(|&v| f32::from(v) / 255.0).collect() }
 }
 

@@ -171,7 +171,7 @@ pub fn pairs(path_poses: &[Pose], timestamps_ns: &[i64], delta: RpeDelta, mode: 
             }
         }
         (DeltaUnit::Seconds, _) => {
-            let delta_ns = (delta.delta * 1e9).round() as i64;
+            let delta_ns = isotherm_sequence::seconds_to_ns(delta.delta);
             let slack_ns = 1_000;
             let mut i = 0;
             while i < n {

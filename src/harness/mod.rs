@@ -1,4 +1,5 @@
-//! The harness: scenarios with a system under test and pass criteria ([`scenario`]), the
+//! The harness: scenarios with a system under test and pass criteria ([`scenario`], split
+//! from the simulator's part by [`split`]), the
 //! sequence cache ([`cache`]), trials ([`trial`]) run by [`run`], judged by [`judge`], and
 //! reported as JUnit ([`junit`]) and HTML ([`report`], [`plots`]); degradation sweeps
 //! ([`sweep`]), ablation tables ([`ablation`]) and sharded bulk generation ([`batch`]).
@@ -12,6 +13,7 @@ pub mod plots;
 pub mod report;
 pub mod run;
 pub mod scenario;
+pub mod split;
 pub mod sweep;
 pub mod system;
 pub mod trial;

@@ -4,7 +4,8 @@
 //! - `[slam]`: the system under test — `command` (a template with `{sequence}`,
 //!   `{calibration}`, `{trajectory}`, `{output_dir}`, `{seed}`, `{scenario_dir}`) and
 //!   `time_limit_s`; or `system = "pi-eat"` (this build's PI-EAT-SLAM, `isotherm slam`) with an
-//!   optional `config` file and `set = ["key=value"]` overrides.
+//!   optional `config` file, `set = ["key=value"]` overrides and the rasterizer `backend`
+//!   (`"cpu"`).
 //! - `[evaluation]`: the scoring [`Protocol`] (alignment, RPE deltas, …) and `aggregate`, how
 //!   trials of several seeds are combined before judging.
 //! - `[criteria]`: `metric = value` (upper bound) or `metric = { success, acceptable,
@@ -49,6 +50,7 @@ struct SlamTable {
     config: Option<PathBuf>,
     #[serde(default)]
     set: Vec<String>,
+    backend: Option<String>,
     #[serde(default = "default_time_limit")]
     time_limit_s: f64,
 }
@@ -78,6 +80,12 @@ fn builtin_command(loaded: &LoadedScenario, table: &SlamTable) -> Result<String>
         }
         command += &format!(" --config {}", super::system::shell_quote(&path.to_string_lossy()));
     }
+    if let Some(backend) = &table.backend {
+        toml::Value::String(backend.clone())
+            .try_into::<isotherm_slam::Backend>()
+            .map_err(|e| located(loaded, "slam.backend", e.message().trim()))?;
+        command += &format!(" --set {}", super::system::shell_quote(&format!("backend={backend:?}")));
+    }
     for s in &table.set {
         if !s.contains('=') || s.contains(['{', '}']) {
             return Err(located(loaded, "slam.set", format!("{s:?}: expected \"key=value\"")));
@@ -85,6 +93,14 @@ fn builtin_command(loaded: &LoadedScenario, table: &SlamTable) -> Result<String>
         command += &format!(" --set {}", super::system::shell_quote(s));
     }
     Ok(command)
+}
+
+/// The harness's own tables of a scenario file, as written.
+struct HarnessTables {
+    slam: Option<toml::Table>,
+    evaluation: Option<toml::Table>,
+    criteria: Option<toml::Table>,
+    sweep: Option<toml::Table>,
 }
 
 /// How several trials (seeds) are combined before a criterion is judged.
@@ -132,7 +148,7 @@ pub const QUALITY_METRICS: &[&str] = &["coverage", "psnr_db", "ssim"];
 /// A loaded harness scenario.
 #[derive(Debug, Clone)]
 pub struct HarnessScenario {
-    /// The simulation part (harness tables removed).
+    /// The simulation part (parsed without the harness tables; `text` is the whole file).
     pub loaded: LoadedScenario,
     /// The system under test.
     pub slam: Option<SlamConfig>,
@@ -161,22 +177,33 @@ fn table_into<T: serde::de::DeserializeOwned>(loaded: &LoadedScenario, name: &st
 impl HarnessScenario {
     /// Loads a scenario file.
     pub fn load(path: &Path) -> Result<Self> {
-        Self::from_loaded(LoadedScenario::load(path)?)
+        let text = std::fs::read_to_string(path).map_err(|e| HarnessError::io(path, e))?;
+        Self::from_text(path, text)
     }
 
-    /// Splits a loaded scenario into its simulation part and its harness tables.
-    pub fn from_loaded(mut loaded: LoadedScenario) -> Result<Self> {
-        let s = &mut loaded.scenario;
-        let (slam, evaluation, criteria, sweep) = (s.slam.take(), s.evaluation.take(), s.criteria.take(), s.sweep.take());
+    /// Parses scenario text that belongs to `path`: the harness tables are split off here and
+    /// the simulator parses only the rest (its errors name the lines of `text`).
+    pub fn from_text(path: &Path, text: String) -> Result<Self> {
+        let split = super::split::split(&text).map_err(|key| HarnessError::config(path, Some(&text), key, "must be a table"))?;
+        let loaded = LoadedScenario::from_text(path, split.simulator_text.clone()).map_err(|e| split.relocate(e))?;
+        let [slam, evaluation, criteria, sweep] = split.tables;
+        // Keys are located in the whole file from here on (the simulator's text lacks the
+        // harness tables; its own keys are on the same lines in both).
+        let loaded = LoadedScenario { text, ..loaded };
+        Self::from_parts(loaded, HarnessTables { slam, evaluation, criteria, sweep })
+    }
+
+    fn from_parts(loaded: LoadedScenario, tables: HarnessTables) -> Result<Self> {
+        let HarnessTables { slam, evaluation, criteria, sweep } = tables;
         let slam: Option<SlamTable> = slam.map(|t| table_into(&loaded, "slam", t)).transpose()?;
         let slam = match slam {
             None => None,
             Some(t) => {
                 let command = match (&t.command, &t.system) {
-                    (Some(c), None) if t.config.is_none() && t.set.is_empty() => c.clone(),
+                    (Some(c), None) if t.config.is_none() && t.set.is_empty() && t.backend.is_none() => c.clone(),
                     (None, Some(_)) => builtin_command(&loaded, &t)?,
                     (Some(_), Some(_)) => return Err(located(&loaded, "slam.system", "give either command or system, not both")),
-                    (Some(_), None) => return Err(located(&loaded, "slam.config", "config and set go with system, not command")),
+                    (Some(_), None) => return Err(located(&loaded, "slam.config", "config, set and backend go with system, not command")),
                     (None, None) => return Err(located(&loaded, "slam", "needs command or system")),
                 };
                 Some(SlamConfig { command, time_limit_s: t.time_limit_s })

@@ -9,7 +9,6 @@ use super::run::{self, Job, RunOptions, ScenarioResult};
 use super::scenario::HarnessScenario;
 use crate::error::{HarnessError, Result};
 use crate::evaluation::METRICS;
-use isotherm_sim::scenario::LoadedScenario;
 use std::fmt::Write as _;
 
 /// Parses `key=v1,v2,...`; each value is read as TOML (numbers, booleans, quoted strings) or else as a bare string.
@@ -62,8 +61,7 @@ pub fn variant(base: &HarnessScenario, overrides: &[(String, toml::Value)]) -> R
     }
     let text = toml::to_string(&table).map_err(|e| HarnessError::Other(e.to_string()))?;
     let describe = || overrides.iter().map(|(k, v)| format!("{k} = {}", value_label(v))).collect::<Vec<_>>().join(", ");
-    let loaded = LoadedScenario::from_text(path, text).map_err(|e| HarnessError::Other(format!("sweep point {}: {e}", describe())))?;
-    HarnessScenario::from_loaded(loaded).map_err(|e| HarnessError::Other(format!("sweep point {}: {e}", describe())))
+    HarnessScenario::from_text(path, text).map_err(|e| HarnessError::Other(format!("sweep point {}: {e}", describe())))
 }
 
 /// The grid of jobs: the cartesian product of the axes (first axis varies slowest).

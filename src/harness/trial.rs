@@ -87,11 +87,23 @@ pub fn run(spec: &TrialSpec, system: Option<&SlamConfig>, cache: &Cache) -> Tria
         Ok(outcome) => trial.outcome = outcome,
         Err(e) => trial.outcome = TrialOutcome::Error(e.to_string()),
     }
-    if let Some(score) = &trial.score {
-        let _ = crate::scoring::write_json(&spec.out.join(&spec.dir).join("score.json"), score);
+    if let Err(e) = store(spec, &trial) {
+        // `--resume` and `--shard` trust these files: a trial whose record could not be
+        // written is an error, whatever it scored (and whatever half-file is left is removed
+        // by the atomic writers, which rename only complete files).
+        trial.outcome = TrialOutcome::Error(format!("storing the trial: {e}"));
+        trial.score = None;
     }
-    let _ = save(&spec.out.join(&spec.dir), &trial);
     trial
+}
+
+/// Writes `score.json` (where scored) and `trial.json` into the trial folder.
+fn store(spec: &TrialSpec, trial: &Trial) -> Result<(), HarnessError> {
+    let dir = spec.out.join(&spec.dir);
+    if let Some(score) = &trial.score {
+        crate::scoring::write_json(&dir.join("score.json"), score)?;
+    }
+    save(&dir, trial)
 }
 
 /// File holding a finished trial (with its plot series), for `--resume` and sharded runs.

@@ -18,9 +18,9 @@
 //! ∂L/∂μ = −Σ d·c'·∂L/∂c' and ∂L/∂mean = −μ·c'·∂L/∂c'·(mean − centre)/d.
 //! Pose gradients (photometric tracking) omit the ATF's dependence on the camera centre.
 
-use crate::camera::View;
-use crate::gaussians::GaussianMap;
-use crate::rasterizer::{CpuRasterizer, Gradients, PixelGrads, Rasterizer, Render};
+use crate::raster::camera::View;
+use crate::raster::gaussians::GaussianMap;
+use crate::raster::{Backend, Gradients, PixelGrads, Rasterizer, Render};
 use crate::real::Real;
 use crate::Result;
 use nalgebra::Point3;
@@ -73,6 +73,8 @@ pub struct RenderingModules {
 /// output.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MapRenderer {
+    /// The rasterizer.
+    pub backend: Backend,
     /// Settings.
     pub params: RenderingParams,
     /// Learned values.
@@ -82,7 +84,7 @@ pub struct MapRenderer {
 impl MapRenderer {
     /// Renders `map` from `view`.
     pub fn render(&self, map: &GaussianMap<f32>, view: &View) -> Render<f32> {
-        self.params.render(map, view, &self.modules).render
+        self.params.render(&self.backend, map, view, &self.modules).render
     }
 }
 
@@ -140,7 +142,13 @@ impl RenderingParams {
     }
 
     /// Renders `map` from `view` through the modules.
-    pub fn render<R: Real>(&self, map: &GaussianMap<R>, view: &View, modules: &RenderingModules) -> ModuleRender<R> {
+    pub fn render<R: Real>(
+        &self,
+        rasterizer: &impl Rasterizer<R>,
+        map: &GaussianMap<R>,
+        view: &View,
+        modules: &RenderingModules,
+    ) -> ModuleRender<R> {
         let (attenuated, distances_m) = if self.atf {
             let d = distances(map, view);
             let mut a = map.clone();
@@ -151,7 +159,7 @@ impl RenderingParams {
         } else {
             (None, Vec::new())
         };
-        let mut render = CpuRasterizer.render(attenuated.as_ref().unwrap_or(map), view);
+        let mut render = rasterizer.render(attenuated.as_ref().unwrap_or(map), view);
         let mut steps = Vec::new();
         if self.tcm {
             let alpha = R::of(modules.conduction);
@@ -168,6 +176,7 @@ impl RenderingParams {
     /// the same map, view and modules).
     pub fn backward<R: Real>(
         &self,
+        rasterizer: &impl Rasterizer<R>,
         map: &GaussianMap<R>,
         view: &View,
         out: &ModuleRender<R>,
@@ -190,7 +199,7 @@ impl RenderingParams {
         }
         let pixel = PixelGrads { intensity: &g, depth: grads.depth, opacity: grads.opacity };
         let source = out.attenuated.as_ref().unwrap_or(map);
-        let mut result = CpuRasterizer.backward(source, view, &out.render, &pixel)?;
+        let mut result = rasterizer.backward(source, view, &out.render, &pixel)?;
         if let Some(attenuated) = &out.attenuated {
             let mu = modules.extinction_per_m;
             let centre = view.camera_from_world.inverse() * Point3::origin();
@@ -214,8 +223,9 @@ impl RenderingParams {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::Intrinsics;
-    use crate::gaussians::Gaussian;
+    use crate::raster::camera::Intrinsics;
+    use crate::raster::gaussians::Gaussian;
+    use crate::raster::CpuRasterizer;
     use isotherm_sequence::Pose;
 
     #[test]
@@ -253,10 +263,12 @@ mod tests {
         let modules = RenderingModules { extinction_per_m: 0.4, conduction: -0.07 };
         let weights: Vec<f64> = (0..24 * 20).map(|i| ((i * 37 % 11) as f64 - 5.0) * 0.1).collect();
         let loss = |map: &GaussianMap<f64>, m: &RenderingModules| {
-            params.render(map, &view, m).render.intensity.iter().zip(&weights).map(|(a, b)| a * b).sum::<f64>()
+            params.render(&CpuRasterizer, map, &view, m).render.intensity.iter().zip(&weights).map(|(a, b)| a * b).sum::<f64>()
         };
-        let out = params.render(&map, &view, &modules);
-        let (g, gm) = params.backward(&map, &view, &out, &PixelGrads { intensity: &weights, ..Default::default() }, &modules).unwrap();
+        let out = params.render(&CpuRasterizer, &map, &view, &modules);
+        let (g, gm) = params
+            .backward(&CpuRasterizer, &map, &view, &out, &PixelGrads { intensity: &weights, ..Default::default() }, &modules)
+            .unwrap();
         let h = 1e-6;
         let check = |fd: f64, analytic: f64, what: &str| {
             assert!((fd - analytic).abs() < 1e-5 * fd.abs().max(1e-2), "{what}: fd {fd} vs {analytic}");
@@ -282,7 +294,7 @@ mod tests {
             }
         }
         // Zero μ and α are the plain render.
-        let plain = params.render(&map, &view, &RenderingModules::default()).render.intensity;
+        let plain = params.render(&CpuRasterizer, &map, &view, &RenderingModules::default()).render.intensity;
         assert_eq!(plain, CpuRasterizer.render(&map, &view).intensity);
     }
 }

@@ -3,7 +3,7 @@
 //! previous frame's pose (as MonoGS; [`MotionModel`] says why not a constant-velocity prediction).
 //!
 //! **How the edge residual is made differentiable in the pose.** The GE-KLT matches
-//! ([`crate::ge_klt`]) pair a rendered edge pixel p_rend with an observed edge pixel p_gt, both
+//! ([`crate::frontend::ge_klt`]) pair a rendered edge pixel p_rend with an observed edge pixel p_gt, both
 //! fixed numbers. The render at the current estimate T₀ also gives the depth at p_rend, so
 //! p_rend is back-projected to a world point X (a point of the map's surface). Under a pose T
 //! that point re-projects to π(T·X); the residual e = p_gt − π(T·X) is then a smooth function
@@ -36,14 +36,15 @@
 //! 2 px (the border of the mapped region is no scene edge), and a rendered edge point takes
 //! the nearest opaque depth within 2 px (an occluding contour belongs to the nearer surface).
 
-use crate::camera::View;
-use crate::gaussians::GaussianMap;
-use crate::ge_klt::{ge_klt_loss, match_edges, EdgeImage, EdgeMatch, GeKltParams, MatchStats, NearestEdge};
-use crate::imgproc::klt::KltParams;
-use crate::imgproc::{saturate_u8, Gray8};
-use crate::rasterizer::Render;
-use crate::rendering_modules::MapRenderer;
-use crate::se3;
+use crate::frontend::ge_klt::{ge_klt_loss, match_edges, EdgeImage, EdgeMatch, GeKltParams, MatchStats, NearestEdge};
+use crate::frontend::imgproc::klt::KltParams;
+use crate::frontend::imgproc::{saturate_u8, Gray8};
+use crate::frontend::MIN_VALID_DEPTH_M;
+use crate::mapping::rendering_modules::MapRenderer;
+use crate::raster::camera::{View, NEAR_M};
+use crate::raster::gaussians::GaussianMap;
+use crate::raster::Render;
+use crate::trajectory::se3;
 use isotherm_sequence::Pose;
 use nalgebra::{Matrix6, Point3, Vector3, Vector6};
 use std::time::Instant;
@@ -160,7 +161,13 @@ pub struct TrackingFrame {
 impl TrackingFrame {
     /// Features of a preprocessed image and its depth (`intrinsics` of the undistorted
     /// images, `depth_stride` as in [`TrackingParams::depth_stride`]).
-    pub fn new(image: Gray8, depth_m: Vec<f32>, intrinsics: &crate::camera::Intrinsics, depth_stride: usize, params: &GeKltParams) -> Self {
+    pub fn new(
+        image: Gray8,
+        depth_m: Vec<f32>,
+        intrinsics: &crate::raster::camera::Intrinsics,
+        depth_stride: usize,
+        params: &GeKltParams,
+    ) -> Self {
         let edges = EdgeImage::new(image, params);
         let nearest = NearestEdge::new(edges.image.width, edges.image.height, &edges.edges);
         let depth_points_in_camera = observed_points(intrinsics, &depth_m, depth_stride);
@@ -225,7 +232,7 @@ struct SurfacePoint {
 /// computed on first use: the depth term looks up a few thousand of the image's pixels.
 struct Surface<'a> {
     render: &'a Render<f32>,
-    intrinsics: crate::camera::Intrinsics,
+    intrinsics: crate::raster::camera::Intrinsics,
     min_opacity: f64,
     /// Per pixel: not computed yet (`None`), or the point and normal where there is one.
     cache: Vec<Option<Option<SurfacePoint>>>,
@@ -372,13 +379,13 @@ fn edge_normal(view: &View, points: &[Option<Point3<f64>>], matches: &[EdgeMatch
 
 /// The observed depth pixels (every `stride`-th, depth > 0.01 m) back-projected into the
 /// camera frame.
-fn observed_points(k: &crate::camera::Intrinsics, depth_m: &[f32], stride: usize) -> Vec<Vector3<f64>> {
+fn observed_points(k: &crate::raster::camera::Intrinsics, depth_m: &[f32], stride: usize) -> Vec<Vector3<f64>> {
     let (w, h) = (k.width, k.height);
     let mut points = Vec::new();
     for y in (0..h).step_by(stride.max(1)) {
         for x in (0..w).step_by(stride.max(1)) {
             let d = f64::from(depth_m[y * w + x]);
-            if d > 0.01 {
+            if d > f64::from(MIN_VALID_DEPTH_M) {
                 points.push(Vector3::new((x as f64 + 0.5 - k.cx) / k.fx * d, (y as f64 + 0.5 - k.cy) / k.fy * d, d));
             }
         }
@@ -401,7 +408,7 @@ fn depth_normal(
     let mut samples = Vec::new();
     for q in observed {
         let q0 = c0_from_c * Point3::from(*q);
-        if q0.z < 0.01 {
+        if q0.z < NEAR_M {
             continue;
         }
         let u = (k.fx * q0.x / q0.z + k.cx).floor();

@@ -6,11 +6,11 @@
 //! & Huttenlocher 2012), and kept if ‖p_gt − p_track‖ < τ_dist (Eq. 8) and the Sobel normals
 //! (Eq. 7) at p_track and p_gt differ by θ < τ_angle (Eq. 9). Each match carries the residual
 //! r = ‖p_gt − p_rend‖·arccos(n(p_rend)·n(p_gt)) (Eq. 10); the loss is mean r² over inliers
-//! (Eq. 11). The pose optimisation that uses these matches lives in [`crate::tracking`].
+//! (Eq. 11). The pose optimisation that uses these matches lives in [`crate::pi_eat::tracking`].
 
-use crate::imgproc::canny::{canny_from_sobel, gradient_normals, sobel, CannyParams};
-use crate::imgproc::klt::{track, KltParams, Pyramid};
-use crate::imgproc::{Gray8, Image};
+use crate::frontend::imgproc::canny::{canny_from_sobel, gradient_normals, sobel, CannyParams};
+use crate::frontend::imgproc::klt::{track, KltParams, Pyramid};
+use crate::frontend::imgproc::{Gray8, Image};
 
 /// GE-KLT parameters (the paper's thresholds by default).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -52,7 +52,7 @@ impl EdgeImage {
     pub fn new(image: Gray8, params: &GeKltParams) -> Self {
         let s = sobel(&image);
         let edge_map = canny_from_sobel(&s, &params.canny);
-        let edges = crate::imgproc::canny::edge_points(&edge_map);
+        let edges = crate::frontend::imgproc::canny::edge_points(&edge_map);
         let pyramid = Pyramid::new(&image, params.klt.max_level);
         Self { image, edges, normals: gradient_normals(&s), pyramid }
     }

@@ -14,6 +14,7 @@
 //!
 //! Visible sets hold stable Gaussian ids, sorted, so pruning does not invalidate them.
 
+use crate::frontend::MIN_VALID_DEPTH_M;
 use isotherm_sequence::Pose;
 
 /// MonoGS's RGB-D defaults.
@@ -33,7 +34,8 @@ pub struct KeyframeParams {
     /// kf_interval (frames).
     pub interval: usize,
     /// Not MonoGS: also a keyframe (after the interval) when more than this fraction of
-    /// the view with valid depth renders with opacity below 0.95, i.e. is not mapped yet.
+    /// the view with valid depth renders with opacity below `mapping.new_opacity_threshold`
+    /// (where densification would add Gaussians), i.e. is not mapped yet.
     /// Covisibility counts only mapped Gaussians, so on its own it never sees new ground;
     /// 1 disables the rule.
     pub max_unmapped_fraction: f64,
@@ -119,6 +121,31 @@ pub fn is_keyframe(
     }
     let dist = relative_translation_m(camera_from_world, last.camera_from_world);
     dist > params.translation * last.median_depth_m || (ratio < params.overlap && dist > params.min_translation * last.median_depth_m)
+}
+
+/// The fraction of the pixels with valid depth that render with opacity below
+/// `mapped_opacity`, i.e. that the map does not cover yet.
+pub fn unmapped_fraction(depth_m: &[f32], opacity: &[f32], mapped_opacity: f64) -> f64 {
+    let threshold = mapped_opacity as f32;
+    let with_depth = depth_m.iter().filter(|&&d| d > MIN_VALID_DEPTH_M).count();
+    let unmapped = depth_m.iter().zip(opacity).filter(|&(&d, &o)| d > MIN_VALID_DEPTH_M && o < threshold).count();
+    unmapped as f64 / with_depth.max(1) as f64
+}
+
+/// The whole rule: MonoGS's decision ([`is_keyframe`]) or, once `interval` frames have
+/// passed, a view whose `unmapped_fraction` exceeds `max_unmapped_fraction`.
+pub fn should_insert(
+    params: &KeyframeParams,
+    frame_index: usize,
+    camera_from_world: &Pose,
+    visible: &[u64],
+    last: &LastKeyframe,
+    window_len: usize,
+    unmapped_fraction: f64,
+) -> bool {
+    let due = frame_index >= last.frame_index + params.interval;
+    is_keyframe(params, frame_index, camera_from_world, visible, last, window_len)
+        || (due && unmapped_fraction > params.max_unmapped_fraction)
 }
 
 /// The window after inserting a keyframe with `new_visible`: indices (into `visible`) kept.

@@ -9,7 +9,7 @@
 //! selects where to smooth, and letting it move would reward sharpening every edge to escape
 //! the penalty. The paper's α = 8, β = 0.1.
 
-use crate::imgproc::replicate;
+use crate::frontend::imgproc::replicate;
 
 /// Eq. 17's parameters.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -11,10 +11,10 @@
 //! the dead and hot pixels every uncooled sensor has do not set the scale; with
 //! `clip_fraction = 0` this is exactly Eq. 5.
 
-use crate::imgproc::bilateral::{bilateral, BilateralParams};
-use crate::imgproc::clahe::{clahe, ClaheParams};
-use crate::imgproc::Image;
-use crate::imgproc::{saturate_u8, Gray8};
+use crate::frontend::imgproc::bilateral::{bilateral, BilateralParams};
+use crate::frontend::imgproc::clahe::{clahe, ClaheParams};
+use crate::frontend::imgproc::Image;
+use crate::frontend::imgproc::{saturate_u8, Gray8};
 use isotherm_sequence::Radiometry;
 
 /// How counts become 8-bit intensities before CLAHE.

@@ -12,12 +12,13 @@
 //! keyframes after their birth have been seen by fewer than `prune_min_views` keyframes, are
 //! removed. Random choices come from a counter-based hash of (seed, keyframe, iteration).
 
-use crate::camera::{Intrinsics, View};
-use crate::e_smooth::{edge_aware_smoothness, edge_weights, EdgeWeightParams};
-use crate::gaussians::{logit, Gaussian, GaussianMap};
-use crate::optim::{isotropic_loss, LearningRates, MapAdam, ScalarAdam};
-use crate::rasterizer::{PixelGrads, Render};
-use crate::rendering_modules::{MapRenderer, RenderingModules, RenderingParams};
+use crate::frontend::MIN_VALID_DEPTH_M;
+use crate::mapping::e_smooth::{edge_aware_smoothness, edge_weights, EdgeWeightParams};
+use crate::mapping::optim::{isotropic_loss, LearningRates, MapAdam, ScalarAdam};
+use crate::mapping::rendering_modules::{MapRenderer, RenderingModules, RenderingParams};
+use crate::raster::camera::{Intrinsics, View};
+use crate::raster::gaussians::{logit, Gaussian, GaussianMap};
+use crate::raster::{Backend, PixelGrads, Render};
 use isotherm_sequence::Pose;
 use nalgebra::Point3;
 use std::sync::Arc;
@@ -131,6 +132,8 @@ pub struct MapState {
     pub seen: Vec<u32>,
     /// The learned μ and α of the rendering modules.
     pub modules: RenderingModules,
+    /// The rasterizer every render of the map goes through.
+    pub backend: Backend,
     module_adam: ScalarAdam,
     next_id: u64,
 }
@@ -152,7 +155,7 @@ pub fn hash(mut x: u64) -> u64 {
 
 /// Median of the finite, positive values.
 pub fn median_depth_m(depth: &[f32]) -> f64 {
-    let mut v: Vec<f32> = depth.iter().copied().filter(|d| *d > 0.01).collect();
+    let mut v: Vec<f32> = depth.iter().copied().filter(|d| *d > MIN_VALID_DEPTH_M).collect();
     if v.is_empty() {
         return 1.0;
     }
@@ -164,14 +167,14 @@ pub fn median_depth_m(depth: &[f32]) -> f64 {
 /// Median of the valid depths in the 5 × 5 window around (x, y) (NaN when the centre is
 /// invalid): new Gaussians sit on the denoised surface, not on one noisy sample.
 fn median_depth_at(depth: &[f32], w: usize, h: usize, x: usize, y: usize) -> f64 {
-    if !(depth[y * w + x] > 0.01) {
+    if !(depth[y * w + x] > MIN_VALID_DEPTH_M) {
         return f64::NAN;
     }
     let mut v: Vec<f32> = Vec::with_capacity(25);
     for yy in y.saturating_sub(2)..(y + 3).min(h) {
         for xx in x.saturating_sub(2)..(x + 3).min(w) {
             let d = depth[yy * w + xx];
-            if d > 0.01 && (d - depth[y * w + x]).abs() < 0.05 * depth[y * w + x] {
+            if d > MIN_VALID_DEPTH_M && (d - depth[y * w + x]).abs() < 0.05 * depth[y * w + x] {
                 v.push(d);
             }
         }
@@ -213,7 +216,7 @@ fn zeros(n: usize) -> GaussianMap<f32> {
 /// Map indices of the Gaussians a render reached at some pixel before that pixel's
 /// transmittance ran out (MonoGS's `n_touched > 0`): occluded Gaussians are not visible.
 pub fn touched(render: &Render<f32>) -> Vec<u32> {
-    use crate::tiles::TILE;
+    use crate::raster::tiles::TILE;
     let st = &render.state;
     let (w, h) = (render.width, render.height);
     let mut out = Vec::new();
@@ -235,6 +238,11 @@ pub fn touched(render: &Render<f32>) -> Vec<u32> {
 }
 
 impl MapState {
+    /// An empty map rendered through `backend`.
+    pub fn new(backend: Backend) -> Self {
+        Self { backend, ..Self::default() }
+    }
+
     /// Ids of the Gaussians a render touched, sorted.
     pub fn visible_ids(&self, render: &Render<f32>) -> Vec<u64> {
         ids_of(&self.ids, render)
@@ -258,7 +266,7 @@ impl MapState {
             for x in (stride / 2..w).step_by(stride) {
                 let i = y * w + x;
                 let d = median_depth_at(&kf.depth_m, w, h, x, y);
-                if !(d > 0.01) || opacity.is_some_and(|o| f64::from(o[i]) >= params.new_opacity_threshold) {
+                if !(d > f64::from(MIN_VALID_DEPTH_M)) || opacity.is_some_and(|o| f64::from(o[i]) >= params.new_opacity_threshold) {
                     continue;
                 }
                 let p = world_from_camera
@@ -328,7 +336,7 @@ impl MapState {
     ) -> f64 {
         let view = View { intrinsics: *intrinsics, camera_from_world: kf.camera_from_world };
         let rendering = &params.rendering;
-        let out = rendering.render(&self.map, &view, &self.modules);
+        let out = rendering.render(&self.backend, &self.map, &view, &self.modules);
         let render = &out.render;
         let (w, h) = (render.width, render.height);
         let m = (w * h) as f32;
@@ -343,18 +351,24 @@ impl MapState {
                 params.lambda_smooth * edge_aware_smoothness(&render.intensity, w, h, &weights, params.lambda_smooth as f32, &mut g_int);
             timing.smoothing_ms += start.elapsed().as_secs_f64() * 1e3;
         }
-        let valid = kf.depth_m.iter().filter(|d| **d > 0.01).count().max(1) as f32;
+        let valid = kf.depth_m.iter().filter(|d| **d > MIN_VALID_DEPTH_M).count().max(1) as f32;
         let g_depth: Vec<f32> = render
             .depth
             .iter()
             .zip(&kf.depth_m)
-            .map(|(r, d)| if *d > 0.01 { params.lambda_depth as f32 * (r - d).signum() / valid } else { 0.0 })
+            .map(|(r, d)| if *d > MIN_VALID_DEPTH_M { params.lambda_depth as f32 * (r - d).signum() / valid } else { 0.0 })
             .collect();
-        loss += render.depth.iter().zip(&kf.depth_m).filter(|(_, d)| **d > 0.01).map(|(r, d)| f64::from((r - d).abs())).sum::<f64>()
+        loss += render
+            .depth
+            .iter()
+            .zip(&kf.depth_m)
+            .filter(|(_, d)| **d > MIN_VALID_DEPTH_M)
+            .map(|(r, d)| f64::from((r - d).abs()))
+            .sum::<f64>()
             / f64::from(valid)
             * params.lambda_depth;
         let grads = PixelGrads { intensity: &g_int, depth: &g_depth, opacity: &[] };
-        if let Ok((g, gm)) = rendering.backward(&self.map, &view, &out, &grads, &self.modules) {
+        if let Ok((g, gm)) = rendering.backward(&self.backend, &self.map, &view, &out, &grads, &self.modules) {
             add_into(acc, &g.map);
             module_grads[0] += gm.extinction;
             module_grads[1] += gm.conduction;
@@ -375,7 +389,7 @@ impl MapState {
 
     /// The map's renderer: its rendering modules and their learned values.
     pub fn renderer(&self, rendering: &RenderingParams) -> MapRenderer {
-        MapRenderer { params: *rendering, modules: self.modules }
+        MapRenderer { backend: self.backend, params: *rendering, modules: self.modules }
     }
 
     /// Runs `iterations` of Adam over `window` plus random keyframes of `all`.
@@ -421,7 +435,7 @@ impl MapState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rasterizer::{CpuRasterizer, Rasterizer};
+    use crate::raster::{CpuRasterizer, Rasterizer};
 
     #[test]
     fn a_keyframe_of_a_plane_is_densified_and_its_map_renders_the_target() {

@@ -8,7 +8,7 @@
 //! one fixed element (the Rust PLY crates are unmaintained), ~150 lines.
 
 use crate::error::{Result, SlamError};
-use crate::gaussians::GaussianMap;
+use crate::raster::gaussians::GaussianMap;
 use crate::real::Real;
 use std::io::Write as _;
 use std::path::Path;
@@ -157,7 +157,7 @@ pub fn decode<R: Real>(path: &Path, bytes: &[u8]) -> Result<GaussianMap<R>> {
                 R::of(if dc.is_empty() { 0.5 } else { SH_C0 * dc.iter().sum::<f64>() / dc.len() as f64 + 0.5 })
             }
         };
-        map.push(crate::gaussians::Gaussian {
+        map.push(crate::raster::gaussians::Gaussian {
             mean: [v("x"), v("y"), v("z")],
             log_scale: [v("scale_0"), v("scale_1"), v("scale_2")],
             rotation: [v("rot_0"), v("rot_1"), v("rot_2"), v("rot_3")],

@@ -8,8 +8,9 @@
 //! recorded image there: bilinearly for thermal counts, nearest-neighbour for depth (so depth
 //! is never blended across an occlusion boundary).
 
-use crate::camera::Intrinsics;
-use crate::imgproc::Image;
+use crate::frontend::imgproc::Image;
+use crate::raster::camera::Intrinsics;
+use isotherm_sequence::lens::Radtan;
 use isotherm_sequence::CameraCalibration;
 
 /// A precomputed undistortion map.
@@ -32,17 +33,14 @@ impl Undistorter {
     /// The map of a calibrated camera.
     pub fn new(camera: &CameraCalibration) -> Self {
         let [fx, fy, cx, cy] = camera.intrinsics;
-        let [k1, k2, p1, p2] = camera.distortion_coeffs;
+        let lens = Radtan::from_coeffs(camera.distortion_coeffs);
         let [width, height] = camera.resolution;
-        let identity = camera.distortion_coeffs.iter().all(|&k| k == 0.0);
+        let identity = lens.is_identity();
         let source = (0..width * height)
             .map(|i| {
                 let xn = ((i % width) as f64 - cx) / fx;
                 let yn = ((i / width) as f64 - cy) / fy;
-                let r2 = xn * xn + yn * yn;
-                let radial = 1.0 + k1 * r2 + k2 * r2 * r2;
-                let xd = xn * radial + 2.0 * p1 * xn * yn + p2 * (r2 + 2.0 * xn * xn);
-                let yd = yn * radial + p1 * (r2 + 2.0 * yn * yn) + 2.0 * p2 * xn * yn;
+                let [xd, yd] = lens.distort(xn, yn);
                 [(fx * xd + cx) as f32, (fy * yd + cy) as f32]
             })
             .collect();

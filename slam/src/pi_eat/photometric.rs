@@ -4,13 +4,14 @@
 //! rendered opacity > 0.95, minimised with Adam on the left-perturbation tangent of
 //! camera_from_world through the rasterizer's pose gradients.
 
-use crate::camera::View;
-use crate::e_smooth::sobel_magnitude;
-use crate::gaussians::GaussianMap;
-use crate::optim::PoseAdam;
-use crate::rasterizer::PixelGrads;
-use crate::rendering_modules::MapRenderer;
-use crate::se3;
+use crate::frontend::MIN_VALID_DEPTH_M;
+use crate::mapping::e_smooth::sobel_magnitude;
+use crate::mapping::optim::PoseAdam;
+use crate::mapping::rendering_modules::MapRenderer;
+use crate::raster::camera::View;
+use crate::raster::gaussians::GaussianMap;
+use crate::raster::PixelGrads;
+use crate::trajectory::se3;
 use isotherm_sequence::Pose;
 
 /// Photometric tracking parameters: MonoGS's rates, its RGB-D `tracking_itr_num` (100) and
@@ -34,6 +35,8 @@ pub struct PhotometricParams {
     pub convergence: f64,
     /// Fewer high-gradient pixels than this marks the frame lost.
     pub min_pixels: usize,
+    /// Rendered opacity a pixel needs for the depth term (as `tracking.min_opacity`).
+    pub min_opacity: f64,
 }
 
 impl Default for PhotometricParams {
@@ -47,6 +50,7 @@ impl Default for PhotometricParams {
             gradient_threshold: 0.1,
             convergence: 1e-4,
             min_pixels: 200,
+            min_opacity: 0.95,
         }
     }
 }
@@ -79,19 +83,20 @@ pub fn track_photometric(
     let mut adam = PoseAdam::new(params.translation_rate, params.rotation_rate);
     for _ in 0..params.iterations {
         let v = View { camera_from_world: pose, ..*view };
-        let out = renderer.params.render(map, &v, &renderer.modules);
+        let out = renderer.params.render(&renderer.backend, map, &v, &renderer.modules);
         let render = &out.render;
         let n_pho = pixels.max(1) as f32;
         let g_int: Vec<f32> = (0..w * h)
             .map(|i| if mask[i] { params.lambda_pho as f32 * (render.intensity[i] - target[i]).signum() / n_pho } else { 0.0 })
             .collect();
-        let valid: Vec<bool> = (0..w * h).map(|i| depth_m[i] > 0.01 && render.opacity[i] > 0.95).collect();
+        let valid: Vec<bool> =
+            (0..w * h).map(|i| depth_m[i] > MIN_VALID_DEPTH_M && render.opacity[i] > params.min_opacity as f32).collect();
         let n_geo = valid.iter().filter(|v| **v).count().max(1) as f32;
         let g_depth: Vec<f32> = (0..w * h)
             .map(|i| if valid[i] { params.lambda_geo as f32 * (render.depth[i] - depth_m[i]).signum() / n_geo } else { 0.0 })
             .collect();
         let pixel = PixelGrads { intensity: &g_int, depth: &g_depth, opacity: &[] };
-        let Ok((grads, _)) = renderer.params.backward(map, &v, &out, &pixel, &renderer.modules) else {
+        let Ok((grads, _)) = renderer.params.backward(&renderer.backend, map, &v, &out, &pixel, &renderer.modules) else {
             break;
         };
         let delta = adam.step(&grads.pose);

@@ -2,7 +2,7 @@
 //! touches, and each tile's list is sorted front to back by (depth, splat index) — a total
 //! order, so the result is the same on any number of threads and equals a global depth sort.
 
-use crate::projection::Splat;
+use crate::raster::projection::Splat;
 use crate::real::Real;
 use rayon::prelude::*;
 

@@ -1,140 +1,36 @@
-//! Tiled front-to-back rasterisation of projected Gaussians (Kerbl et al. 2023, Eq. 3) and its
-//! backward pass.
+//! The CPU backend: tiled front-to-back rasterisation of projected Gaussians (Kerbl et al.
+//! 2023, Eq. 3) and its backward pass.
 //!
-//! Per pixel (centre x + ½, y + ½), over the tile's depth-sorted splats:
-//!   α_i = min(0.99, o_i·exp(−½ dᵀQ_i d)); skipped when α_i < 1/255;
-//!   stop (without blending i) once T·(1 − α_i) < 1e-4;
-//!   C = Σ c_i α_i T_i, D = Σ z_i α_i T_i, A = Σ α_i T_i = 1 − T_end, with T_i = Π_{j<i}(1 − α_j).
-//! Backward walks each pixel back to front, recovering T_i = T_{i+1}/(1 − α_i) and using
+//! Per pixel (centre x + ½, y + ½), over the tile's depth-sorted splats, with the rules of
+//! [`super::blend`]: C = Σ c_i α_i T_i, D = Σ z_i α_i T_i, A = Σ α_i T_i = 1 − T_end, with
+//! T_i = Π_{j<i}(1 − α_j). Backward walks each pixel back to front, recovering
+//! T_i = T_{i+1}/(1 − α_i) and using
 //!   ∂X/∂α_i = T_i (x_i − S_i), S_{i−1} = α_i x_i + (1 − α_i) S_i  (X ∈ {C, D, A}, x_A = 1).
 //! Tiles run in parallel (rayon); per-splat gradients are summed tile by tile in a fixed order
 //! and the pose gradient over fixed chunks, so results do not depend on the thread count.
-//!
-//! [`Rasterizer`] is the interface a GPU backend implements against the same tests.
+//! f32 tiles run the 8-lane kernels of `simd`, f64 tiles the scalar kernels here (the
+//! finite-difference tests check the f64 path, and the f32 one is tested against it).
 
-use crate::camera::View;
+use super::blend::{alpha_at, tile_origin, TileForward, T_MIN};
+use super::camera::View;
+use super::gaussians::GaussianMap;
+use super::projection::{project, project_backward, CameraParams, GaussianGrad, Splat, SplatGrad};
+use super::tiles::{bin, pixel_box, PixelBox, TILE};
+use super::{ForwardState, Gradients, PixelGrads, Rasterizer, Render};
 use crate::error::{Result, SlamError};
-use crate::gaussians::GaussianMap;
-use crate::projection::{project, project_backward, CameraParams, GaussianGrad, Splat, SplatGrad};
 use crate::real::Real;
-use crate::tiles::{bin, pixel_box, PixelBox, TileLists, TILE};
 use rayon::prelude::*;
 use std::any::Any;
-
-/// Transmittance below which a pixel stops.
-pub const T_MIN: f64 = 1e-4;
-/// Smallest α that is blended.
-pub const ALPHA_MIN: f64 = 1.0 / 255.0;
-/// Largest α.
-pub const ALPHA_MAX: f64 = 0.99;
-
-/// What the forward pass keeps for the backward pass.
-#[derive(Debug, Clone, Default)]
-pub struct ForwardState<R: Real> {
-    /// Gaussian index of each visible splat.
-    pub visible: Vec<u32>,
-    /// The splats.
-    pub splats: Vec<Splat<R>>,
-    /// Their pixel boxes.
-    pub boxes: Vec<PixelBox>,
-    /// Depth-sorted tile lists.
-    pub tiles: TileLists,
-    /// Transmittance after the last blended splat, per pixel.
-    pub t_final: Vec<R>,
-    /// 1 + position in the tile list of the last blended splat (0: none), per pixel.
-    pub n_contrib: Vec<u32>,
-}
-
-/// Images rendered from a view (row-major, `width × height`).
-#[derive(Debug, Clone, Default)]
-pub struct Render<R: Real> {
-    /// Columns.
-    pub width: usize,
-    /// Rows.
-    pub height: usize,
-    /// α-blended intensity.
-    pub intensity: Vec<R>,
-    /// α-blended camera z, m (not normalised by the opacity).
-    pub depth: Vec<R>,
-    /// Accumulated opacity.
-    pub opacity: Vec<R>,
-    /// For the backward pass.
-    pub state: ForwardState<R>,
-}
-
-/// Per-pixel gradients of the loss; an empty slice means zero.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct PixelGrads<'a, R: Real> {
-    /// ∂L/∂intensity.
-    pub intensity: &'a [R],
-    /// ∂L/∂depth.
-    pub depth: &'a [R],
-    /// ∂L/∂opacity.
-    pub opacity: &'a [R],
-}
-
-/// Gradients of every Gaussian parameter (same layout as the map) and of the pose.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct Gradients<R: Real> {
-    /// ∂L/∂ each map parameter.
-    pub map: GaussianMap<R>,
-    /// ∂L/∂(ρ, θ) for camera_from_world ← exp(δ)·camera_from_world (translation first).
-    pub pose: [f64; 6],
-}
-
-/// A differentiable Gaussian rasterizer.
-pub trait Rasterizer<R: Real> {
-    /// Renders intensity, depth and opacity.
-    fn render(&self, map: &GaussianMap<R>, view: &View) -> Render<R>;
-    /// Gradients of a loss given per-pixel gradients on the outputs of `render` (same map and view).
-    fn backward(&self, map: &GaussianMap<R>, view: &View, render: &Render<R>, grads: &PixelGrads<R>) -> Result<Gradients<R>>;
-}
 
 /// The multi-threaded CPU implementation.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CpuRasterizer;
 
-/// Evaluates a splat at a pixel: (α, G, clamped), or `None` when skipped.
-#[inline(always)]
-pub fn alpha_at<R: Real>(s: &Splat<R>, px: usize, py: usize) -> Option<(R, R, R, R, bool)> {
-    let dx = R::of(px as f64 + 0.5) - s.mean2d[0];
-    let dy = R::of(py as f64 + 0.5) - s.mean2d[1];
-    let power = -R::of(0.5) * (s.conic[0] * dx * dx + s.conic[2] * dy * dy) - s.conic[1] * dx * dy;
-    if power > R::zero() || power < s.power_min {
-        return None;
-    }
-    let gauss = power.exp();
-    let raw = s.opacity * gauss;
-    if raw < R::of(ALPHA_MIN) {
-        return None;
-    }
-    let max = R::of(ALPHA_MAX);
-    Some(if raw > max { (max, gauss, dx, dy, true) } else { (raw, gauss, dx, dy, false) })
-}
-
-fn tile_origin(tiles: &TileLists, t: usize) -> (usize, usize) {
-    ((t % tiles.tiles_x) * TILE, (t / tiles.tiles_x) * TILE)
-}
-
-/// One tile's forward outputs (row-major 16×16, lanes outside the image unused).
-pub(crate) struct TileForward<R: Real> {
-    pub(crate) color: [R; TILE * TILE],
-    pub(crate) depth: [R; TILE * TILE],
-    pub(crate) t: [R; TILE * TILE],
-    pub(crate) n: [u32; TILE * TILE],
-}
-
-impl<R: Real> TileForward<R> {
-    pub(crate) fn empty() -> Self {
-        Self { color: [R::zero(); TILE * TILE], depth: [R::zero(); TILE * TILE], t: [R::one(); TILE * TILE], n: [0; TILE * TILE] }
-    }
-}
-
 /// Use the SIMD f32 kernels when `R` is f32, the scalar ones otherwise (f64).
 fn forward_dispatch<R: Real>(state: &ForwardState<R>, t: usize, width: usize, height: usize) -> TileForward<R> {
     if let Some(s32) = (state as &dyn Any).downcast_ref::<ForwardState<f32>>() {
         let (ox, oy) = tile_origin(&s32.tiles, t);
-        let out: Box<dyn Any> = Box::new(crate::simd::forward_tile(s32, t, ox, oy, width, height));
+        let out: Box<dyn Any> = Box::new(super::simd::forward_tile(s32, t, ox, oy, width, height));
         if let Ok(out) = out.downcast::<TileForward<R>>() {
             return *out;
         }
@@ -145,7 +41,7 @@ fn forward_dispatch<R: Real>(state: &ForwardState<R>, t: usize, width: usize, he
 fn backward_dispatch<R: Real>(render: &Render<R>, grads: &PixelGrads<R>, t: usize) -> Vec<SplatGrad<R>> {
     if let Some(r32) = (render as &dyn Any).downcast_ref::<Render<f32>>() {
         let (ox, oy) = tile_origin(&r32.state.tiles, t);
-        let out: Box<dyn Any> = Box::new(crate::simd::backward_tile(r32, grads.intensity, grads.depth, grads.opacity, t, ox, oy));
+        let out: Box<dyn Any> = Box::new(super::simd::backward_tile(r32, grads.intensity, grads.depth, grads.opacity, t, ox, oy));
         if let Ok(out) = out.downcast::<Vec<SplatGrad<R>>>() {
             return *out;
         }

@@ -141,7 +141,7 @@ pub type Track = Option<[f32; 2]>;
 pub fn track(prev: &Pyramid, next: &Pyramid, points: &[[f32; 2]], params: &KltParams) -> Vec<Track> {
     let levels = prev.levels.len().min(next.levels.len());
     let derivatives: Vec<(Image<f32>, Image<f32>)> = prev.levels[..levels].iter().map(scharr).collect();
-    let avx2 = crate::simd::use_avx2();
+    let avx2 = crate::cpu_features::use_avx2();
     points
         .par_iter()
         .map(|&p| {

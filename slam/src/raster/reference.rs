@@ -4,10 +4,11 @@
 //! which (pixel, Gaussian) pairs were blended, so finite-difference tests can tell when a
 //! step crosses a discontinuity (α reaching 1/255 or the 1e-4 transmittance stop).
 
-use crate::camera::View;
-use crate::gaussians::GaussianMap;
-use crate::projection::{project, CameraParams};
-use crate::rasterizer::{alpha_at, T_MIN};
+use crate::raster::blend::alpha_at;
+use crate::raster::camera::View;
+use crate::raster::gaussians::GaussianMap;
+use crate::raster::projection::{project, CameraParams};
+use crate::raster::T_MIN;
 use crate::real::Real;
 
 /// Reference images and the blended pairs.
@@ -27,7 +28,7 @@ pub struct ReferenceRender<R: Real> {
 pub fn render<R: Real>(map: &GaussianMap<R>, view: &View) -> ReferenceRender<R> {
     let cam = CameraParams::<R>::new(view);
     let [w, h] = cam.size;
-    let mut splats: Vec<(u32, crate::projection::Splat<R>)> =
+    let mut splats: Vec<(u32, crate::raster::projection::Splat<R>)> =
         (0..map.len()).filter_map(|i| project(map, i, &cam).map(|s| (i as u32, s))).collect();
     splats.sort_by(|a, b| a.1.depth.partial_cmp(&b.1.depth).unwrap_or(std::cmp::Ordering::Equal).then(a.0.cmp(&b.0)));
     let n = w * h;

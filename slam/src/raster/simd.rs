@@ -1,5 +1,5 @@
 //! The f32 tile kernels, eight pixels at a time: the same per-pixel rules as the scalar
-//! kernels in [`crate::rasterizer`] (α threshold, clamp, 1e-4 stop, back-to-front recursion),
+//! kernels in [`super::cpu`] (α threshold, clamp, 1e-4 stop, back-to-front recursion),
 //! with branch-free lane masks instead of per-pixel branches. Measured 2.5× faster than the
 //! scalar f32 kernels on this machine (BENCHMARKS.md); the scalar generic kernels remain the
 //! f64 path that the finite-difference tests check, and the f32 gradients are tested against
@@ -17,10 +17,11 @@
 //! and with no contributors (backward). Forward and backward share [`alpha8`], so both passes
 //! make identical decisions.
 
-use crate::projection::{Splat, SplatGrad};
-use crate::rasterizer::{ForwardState, Render, TileForward, ALPHA_MAX, ALPHA_MIN, T_MIN};
+use super::blend::{TileForward, ALPHA_MAX, ALPHA_MIN, T_MIN};
+use super::projection::{Splat, SplatGrad};
+use super::tiles::TILE;
+use super::{ForwardState, Render};
 use crate::real::Real;
-use crate::tiles::TILE;
 
 /// Eight f32 lanes; comparison results are all-ones / all-zeros lane masks of the same type.
 pub(crate) trait Lane8: Copy {
@@ -474,27 +475,10 @@ fn backward_avx2<R: Real>(render: &Render<f32>, gi: &[R], gd: &[R], ga: &[R], t:
     backward_impl::<Avx8, R>(render, gi, gd, ga, t, ox, oy)
 }
 
-/// Whether the AVX2 instantiation runs: detected once; `ISOTHERM_SIMD=baseline` turns it off.
-pub(crate) fn use_avx2() -> bool {
-    static CHOICE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *CHOICE.get_or_init(|| {
-        #[cfg(target_arch = "x86_64")]
-        {
-            std::env::var("ISOTHERM_SIMD").map_or(true, |v| v != "baseline")
-                && std::is_x86_feature_detected!("avx2")
-                && std::is_x86_feature_detected!("fma")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    })
-}
-
 /// Forward kernel of tile `t` at origin (`ox`, `oy`).
 pub fn forward_tile(state: &ForwardState<f32>, t: usize, ox: usize, oy: usize, width: usize, height: usize) -> TileForward<f32> {
     #[cfg(target_arch = "x86_64")]
-    if use_avx2() {
+    if crate::cpu_features::use_avx2() {
         // SAFETY: the CPU has AVX2 and FMA (run-time detection in `use_avx2`).
         return unsafe { forward_avx2(state, t, ox, oy, width, height) };
     }
@@ -504,7 +488,7 @@ pub fn forward_tile(state: &ForwardState<f32>, t: usize, ox: usize, oy: usize, w
 /// Backward kernel of tile `t`: per-entry splat gradients, in the tile list's order.
 pub fn backward_tile<R: Real>(render: &Render<f32>, gi: &[R], gd: &[R], ga: &[R], t: usize, ox: usize, oy: usize) -> Vec<SplatGrad<f32>> {
     #[cfg(target_arch = "x86_64")]
-    if use_avx2() {
+    if crate::cpu_features::use_avx2() {
         // SAFETY: as in `forward_tile`.
         return unsafe { backward_avx2(render, gi, gd, ga, t, ox, oy) };
     }
@@ -528,7 +512,7 @@ mod tests {
                 assert!((base[l] / x[l].exp() - 1.0).abs() < 3e-7, "{}", x[l]);
             }
             #[cfg(target_arch = "x86_64")]
-            if use_avx2() {
+            if crate::cpu_features::use_avx2() {
                 // SAFETY: AVX2 detected.
                 let avx = unsafe { exp_avx2(x) };
                 assert_eq!(avx.map(f32::to_bits), base.map(f32::to_bits));
@@ -545,9 +529,9 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn both_instantiations_give_identical_bits() {
-        use crate::rasterizer::{CpuRasterizer, Rasterizer};
+        use crate::raster::{CpuRasterizer, Rasterizer};
         use crate::{Gaussian, GaussianMap, Intrinsics, View};
-        if !use_avx2() {
+        if !crate::cpu_features::use_avx2() {
             eprintln!("no AVX2 here: only the baseline kernels run");
             return;
         }

@@ -3,7 +3,7 @@
 //! tangent, and the isotropic-scale regulariser of PI-EAT-SLAM / MonoGS:
 //! L_iso = mean over Gaussians and axes of |s_k − mean(s)|, on s = exp(log_scale).
 
-use crate::gaussians::GaussianMap;
+use crate::raster::gaussians::GaussianMap;
 use crate::real::Real;
 
 /// Learning rates per parameter group (0 freezes a group).
@@ -235,7 +235,7 @@ pub fn isotropic_loss<R: Real>(map: &GaussianMap<R>, weight: f64, grad_log_scale
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gaussians::Gaussian;
+    use crate::raster::gaussians::Gaussian;
 
     #[test]
     fn isotropic_gradient_matches_finite_differences() {

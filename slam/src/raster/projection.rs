@@ -16,8 +16,8 @@
 //! left perturbation camera_from_world ← exp(δ)·camera_from_world, δ = (ρ, θ) (MonoGS):
 //!   ∂p_c/∂ρ = I, ∂p_c/∂θ = −\[p_c\]×, and W ← exp(\[θ\]×) W in the Jacobian term.
 
-use crate::camera::{View, NEAR_M};
-use crate::gaussians::{sigmoid, GaussianMap};
+use crate::raster::camera::{View, NEAR_M};
+use crate::raster::gaussians::{sigmoid, GaussianMap};
 use crate::real::Real;
 
 /// A projected Gaussian (what the rasterizer needs).

@@ -1,0 +1,303 @@
+//! # PI-EAT-SLAM
+//!
+//! The thermal-depth system of `../shared/papers/PI-EAT-SLAM.txt`, as a [`System`]:
+//! for every frame, [`PiEatSlam::observe`] preprocesses it (§IV.A: undistortion,
+//! Stefan–Boltzmann rescaling, CLAHE, bilateral), tracks it against the map (§IV.B: GE-KLT
+//! edges + depth, or the photometric ablation; re-localisation (`relocalisation.rs`) when a solve diverges),
+//! decides whether it is a keyframe (§IV.C, [`keyframes`]) and, if so, densifies the map and
+//! starts mapping it (§IV.E) on the mapper thread.
+//!
+//! Concurrency without losing determinism: the mapper runs on its own thread from one
+//! keyframe to the next while tracking goes on with the map as it was when that keyframe was
+//! inserted (its snapshot); at the next keyframe the tracker waits for the mapper (joins
+//! it) and adopts its map. Which map each frame is tracked against therefore depends only on
+//! the sequence, never on thread timing, and the output is byte-identical whatever the
+//! thread count.
+
+pub mod config;
+pub mod keyframes;
+mod mapper;
+pub mod outputs;
+pub mod photometric;
+mod relocalisation;
+pub mod tracking;
+
+pub use config::{Ablation, AblationSwitch, OutputParams, PiEatConfig, ABLATION_SWITCHES};
+pub use outputs::{FrameLog, PiEatOutput, Timing};
+
+use crate::frontend::imgproc::Image;
+use crate::frontend::preprocess::{preprocess, Counts};
+use crate::frontend::undistort::{intrinsics, Undistorter};
+use crate::mapping::map_state::{ids_of, median_depth_m, Keyframe, MapState};
+use crate::mapping::rendering_modules::MapRenderer;
+use crate::raster::camera::View;
+use crate::raster::Rasterizer;
+use crate::system::{self, Frame, FrameRender, SlamOutput, System};
+use crate::{GaussianMap, Result, SlamError};
+use isotherm_sequence::{Calibration, Pose, Radiometry, Sequence, StampedPose};
+use keyframes::{should_insert, unmapped_fraction, update_window, LastKeyframe};
+use mapper::Mapper;
+use relocalisation::{track_frame, Starts};
+use std::sync::Arc;
+use std::time::Instant;
+use tracking::{MotionModel, TrackTiming, TrackingFrame};
+
+/// A preprocessed frame: the mapping target and what tracking needs.
+pub(crate) struct Observation {
+    /// Preprocessed intensities in [0, 1] (mapping's target).
+    pub target: Vec<f32>,
+    /// Edges, pyramids and depth for tracking.
+    pub tracking: TrackingFrame,
+}
+
+/// The map tracking runs against: the mapper's map as it was at the last keyframe.
+pub(crate) struct Snapshot {
+    /// The Gaussians.
+    pub map: Arc<GaussianMap<f32>>,
+    /// Their stable ids.
+    pub ids: Arc<Vec<u64>>,
+    /// How they are rendered (backend, rendering modules and their learned values).
+    pub renderer: MapRenderer,
+}
+
+impl Snapshot {
+    fn of(state: &MapState, config: &PiEatConfig) -> Self {
+        Self { map: Arc::new(state.map.clone()), ids: Arc::new(state.ids.clone()), renderer: state.renderer(&config.mapping.rendering) }
+    }
+}
+
+/// A frame whose render of the final map is written out.
+struct RenderRequest {
+    frame_index: usize,
+    camera_from_world: Pose,
+}
+
+/// PI-EAT-SLAM on one sequence.
+pub struct PiEatSlam {
+    config: PiEatConfig,
+    view: View,
+    undistorter: Undistorter,
+    radiometry: Radiometry,
+    start: Instant,
+    timing: Timing,
+    stages: TrackTiming,
+    mapper: Mapper,
+    snapshot: Snapshot,
+    keyframes: Vec<Arc<Keyframe>>,
+    window: Vec<Arc<Keyframe>>,
+    /// camera_from_world of the tracked frames.
+    poses: Vec<Pose>,
+    frames: Vec<FrameLog>,
+    render_requests: Vec<RenderRequest>,
+    output: SlamOutput,
+}
+
+impl PiEatSlam {
+    /// A system for a camera with this calibration (`config` before its ablation switches).
+    pub fn new(calibration: &Calibration, config: &PiEatConfig) -> Result<Self> {
+        let config = config.effective();
+        let cam = &calibration.cam0;
+        let mapper = Mapper::new(config.backend)?;
+        let snapshot = Snapshot::of(&mapper.state, &config);
+        Ok(Self {
+            view: View { intrinsics: intrinsics(cam), camera_from_world: Pose::identity() },
+            undistorter: Undistorter::new(cam),
+            radiometry: cam.thermal.radiometry,
+            start: Instant::now(),
+            timing: Timing::default(),
+            stages: TrackTiming::default(),
+            mapper,
+            snapshot,
+            keyframes: Vec::new(),
+            window: Vec::new(),
+            poses: Vec::new(),
+            frames: Vec::new(),
+            render_requests: Vec::new(),
+            output: SlamOutput::default(),
+            config,
+        })
+    }
+
+    /// §IV.A: undistortion and preprocessing.
+    fn observation(&mut self, frame: &Frame) -> Result<Observation> {
+        let start = Instant::now();
+        let (w, h) = (self.view.intrinsics.width, self.view.intrinsics.height);
+        let raw = &frame.raw;
+        let counts = self.undistorter.bilinear(&Counts {
+            width: raw.width,
+            height: raw.height,
+            data: raw.data.iter().map(|&v| f32::from(v)).collect(),
+        });
+        if (counts.width, counts.height) != (w, h) {
+            return Err(SlamError::Invalid(format!(
+                "frame {}: {}×{} image, calibration says {w}×{h}",
+                frame.record.index, raw.width, raw.height
+            )));
+        }
+        let depth_m = match &frame.depth_m {
+            Some(d) => self.undistorter.nearest(&Image { width: d.width, height: d.height, data: d.data.clone() }).data,
+            None => vec![f32::NAN; w * h],
+        };
+        let undistorted = Instant::now();
+        let image = preprocess(&counts, &self.radiometry, &self.config.preprocess);
+        let observation = Observation {
+            target: image.data.iter().map(|&v| f32::from(v) / 255.0).collect(),
+            tracking: TrackingFrame::new(image, depth_m, &self.view.intrinsics, self.config.tracking.depth_stride, &self.config.ge_klt),
+        };
+        self.timing.load_ms += frame.read_ms + (undistorted - start).as_secs_f64() * 1e3;
+        self.timing.preprocessing_ms += undistorted.elapsed().as_secs_f64() * 1e3;
+        Ok(observation)
+    }
+
+    /// §IV.B: the pose of a frame (identity for the first).
+    fn track(&mut self, obs: &Observation, log: &mut FrameLog) -> Pose {
+        let Some(&last) = self.poses.last() else { return Pose::identity() };
+        let start = Instant::now();
+        let moving = self.config.tracking.motion_model == MotionModel::ConstantVelocity
+            && self.poses.len() >= 2
+            && !self.frames.last().is_some_and(|f| f.lost);
+        let prediction = if moving { last * self.poses[self.poses.len() - 2].inverse() * last } else { last };
+        let starts = Starts { prediction: &prediction, previous: &last, moving, window: &self.window };
+        let pose = track_frame(&self.snapshot, &self.view, obs, &starts, &self.config, log);
+        self.timing.tracking_ms += start.elapsed().as_secs_f64() * 1e3;
+        self.stages += log.track_timing;
+        pose
+    }
+
+    /// §IV.C: whether a tracked frame becomes a keyframe.
+    fn wants_keyframe(&self, frame_index: usize, obs: &Observation, camera_from_world: &Pose, lost: bool) -> bool {
+        let Some(last) = self.keyframes.last() else { return true };
+        if lost {
+            return false;
+        }
+        let render =
+            self.snapshot.renderer.backend.render(&self.snapshot.map, &View { camera_from_world: *camera_from_world, ..self.view });
+        let visible = ids_of(&self.snapshot.ids, &render);
+        let last = LastKeyframe {
+            frame_index: last.frame_index,
+            camera_from_world: &last.camera_from_world,
+            visible: &last.visible,
+            median_depth_m: last.median_depth_m,
+        };
+        let unmapped = unmapped_fraction(&obs.tracking.depth_m, &render.opacity, self.config.mapping.new_opacity_threshold);
+        should_insert(&self.config.keyframes, frame_index, camera_from_world, &visible, &last, self.window.len(), unmapped)
+    }
+
+    /// §IV.E: densifies the map from a new keyframe, updates the window, prunes, and starts
+    /// mapping it (waiting for the first keyframe's map: as MonoGS, tracking starts once it is
+    /// optimised).
+    fn insert_keyframe(&mut self, frame: &Frame, obs: &Observation, camera_from_world: &Pose) -> Result<()> {
+        self.timing.mapping_wait_ms += self.mapper.join()?;
+        let backend = self.config.backend;
+        let kf_view = View { camera_from_world: *camera_from_world, ..self.view };
+        let mut kf = Keyframe {
+            id: self.keyframes.len(),
+            frame_index: frame.record.index,
+            timestamp_ns: frame.record.timestamp_ns,
+            camera_from_world: *camera_from_world,
+            median_depth_m: median_depth_m(&obs.tracking.depth_m),
+            depth_m: obs.tracking.depth_m.clone(),
+            target: obs.target.clone(),
+            visible: Vec::new(),
+        };
+        let state = &mut self.mapper.state;
+        let opacity = (!state.map.is_empty()).then(|| backend.render(&state.map, &kf_view).opacity);
+        state.densify(&kf, &self.view.intrinsics, opacity.as_deref(), &self.config.mapping, self.keyframes.len());
+        let render = backend.render(&state.map, &kf_view);
+        kf.visible = state.visible_ids(&render);
+        state.mark_seen(&kf.visible);
+        let kf = Arc::new(kf);
+        let lists: Vec<&[u64]> = self.window.iter().map(|k| k.visible.as_slice()).collect();
+        let keep = update_window(&self.config.keyframes, &kf.visible, &lists);
+        self.window = keep.iter().map(|&i| self.window[i].clone()).chain(std::iter::once(kf.clone())).collect();
+        self.keyframes.push(kf);
+        state.prune(&self.config.mapping, self.keyframes.len());
+        self.snapshot = Snapshot::of(state, &self.config);
+        let first = self.keyframes.len() == 1;
+        let iterations = if first { self.config.mapping.first_iterations } else { self.config.mapping.iterations };
+        self.mapper.spawn(self.window.clone(), self.keyframes.clone(), self.view, iterations, self.config.mapping, self.config.seed);
+        if first {
+            self.timing.mapping_wait_ms += self.mapper.join()?;
+            self.snapshot = Snapshot::of(&self.mapper.state, &self.config);
+        }
+        self.output.keyframes.push(StampedPose { timestamp_ns: frame.record.timestamp_ns, pose: camera_from_world.inverse() });
+        Ok(())
+    }
+
+    /// Averages the component times over the tracked frames.
+    fn finish_timing(&mut self) {
+        let frames = self.output.trajectory.len().max(1) as f64;
+        let t = &mut self.timing;
+        t.frames = self.output.trajectory.len();
+        t.wall_s = self.start.elapsed().as_secs_f64();
+        t.fps = t.frames as f64 / t.wall_s.max(1e-9);
+        let s = self.stages;
+        [t.tracking_render_ms, t.tracking_features_ms, t.tracking_matching_ms, t.tracking_solve_ms] =
+            [s.render_ms, s.features_ms, s.matching_ms, s.solve_ms];
+        for v in [
+            &mut t.load_ms,
+            &mut t.preprocessing_ms,
+            &mut t.tracking_ms,
+            &mut t.tracking_render_ms,
+            &mut t.tracking_features_ms,
+            &mut t.tracking_matching_ms,
+            &mut t.tracking_solve_ms,
+            &mut t.keyframing_ms,
+            &mut t.mapping_wait_ms,
+        ] {
+            *v /= frames;
+        }
+        t.mapping_ms = self.mapper.totals.mapping_ms / frames;
+        t.smoothing_ms = self.mapper.totals.smoothing_ms / frames;
+        t.peak_memory_mib = system::peak_memory_mib();
+    }
+}
+
+impl System for PiEatSlam {
+    type Output = PiEatOutput;
+
+    fn needs_depth(&self) -> bool {
+        true
+    }
+
+    fn observe(&mut self, frame: Frame<'_>) -> Result<()> {
+        let obs = self.observation(&frame)?;
+        let mut log = FrameLog::new(frame.record, self.snapshot.map.len());
+        let pose = self.track(&obs, &mut log);
+        let start = Instant::now();
+        if self.wants_keyframe(frame.record.index, &obs, &pose, log.lost) {
+            self.insert_keyframe(&frame, &obs, &pose)?;
+            log.keyframe = true;
+        } else if self.config.output.render_every > 0 && self.output.trajectory.len().is_multiple_of(self.config.output.render_every) {
+            self.render_requests.push(RenderRequest { frame_index: frame.record.index, camera_from_world: pose });
+        }
+        self.timing.keyframing_ms += start.elapsed().as_secs_f64() * 1e3;
+        log.gaussians = self.snapshot.map.len();
+        self.poses.push(pose);
+        self.output.trajectory.push(StampedPose { timestamp_ns: frame.record.timestamp_ns, pose: pose.inverse() });
+        self.frames.push(log);
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<PiEatOutput> {
+        self.mapper.join()?;
+        let state = &self.mapper.state;
+        let renderer = state.renderer(&self.config.mapping.rendering);
+        let (w, h) = (self.view.intrinsics.width, self.view.intrinsics.height);
+        for request in &self.render_requests {
+            let r = renderer.render(&state.map, &View { camera_from_world: request.camera_from_world, ..self.view });
+            let image = Image { width: w, height: h, data: r.intensity };
+            self.output.renders.push(FrameRender { frame_index: request.frame_index, image });
+        }
+        self.finish_timing();
+        let state = std::mem::take(&mut self.mapper.state);
+        self.output.map = state.map;
+        Ok(PiEatOutput { common: self.output, frames: self.frames, timing: self.timing, rendering_modules: state.modules })
+    }
+}
+
+/// Runs PI-EAT-SLAM on a sequence (its first `config.max_frames` frames). `progress(done,
+/// total)` is called before every frame and once at the end.
+pub fn run(sequence: &Sequence, config: &PiEatConfig, progress: impl FnMut(usize, usize)) -> Result<PiEatOutput> {
+    system::run(sequence, PiEatSlam::new(&sequence.calibration, config)?, config.max_frames, progress)
+}

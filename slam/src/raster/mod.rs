@@ -1,0 +1,121 @@
+//! # The rasterizer seam
+//!
+//! Every system renders through [`Rasterizer`]: a differentiable single-channel Gaussian
+//! rasterizer (Kerbl et al. 2023, Eq. 3) with the gradient of every Gaussian parameter and of
+//! the camera pose. [`Backend`] is the configuration key (`backend = "cpu"`) that picks the
+//! implementation at run time; a new backend (the GPU one) is a new variant here and nothing
+//! else changes for the systems.
+//!
+//! - [`camera`], [`gaussians`]: the view and the map (SoA) that a backend reads;
+//! - [`projection`]: EWA projection and its backward (pose Jacobian);
+//! - [`tiles`]: 16×16 tile binning and the depth sort;
+//! - [`blend`]: the per-pixel α-blending rules every kernel shares;
+//! - [`cpu`]: the tiled, multi-threaded CPU backend (scalar kernels for f64, 8-lane SIMD
+//!   kernels for f32 in `simd`);
+//! - [`reference`](mod@reference): the brute-force renderer the tests compare against.
+
+pub mod blend;
+pub mod camera;
+pub mod cpu;
+pub mod gaussians;
+pub mod projection;
+pub mod reference;
+mod simd;
+pub mod tiles;
+
+pub use blend::{ALPHA_MAX, ALPHA_MIN, T_MIN};
+pub use cpu::CpuRasterizer;
+
+use crate::error::Result;
+use crate::real::Real;
+use camera::View;
+use gaussians::GaussianMap;
+use projection::Splat;
+use serde::{Deserialize, Serialize};
+use tiles::{PixelBox, TileLists};
+
+/// What the forward pass keeps for the backward pass.
+#[derive(Debug, Clone, Default)]
+pub struct ForwardState<R: Real> {
+    /// Gaussian index of each visible splat.
+    pub visible: Vec<u32>,
+    /// The splats.
+    pub splats: Vec<Splat<R>>,
+    /// Their pixel boxes.
+    pub boxes: Vec<PixelBox>,
+    /// Depth-sorted tile lists.
+    pub tiles: TileLists,
+    /// Transmittance after the last blended splat, per pixel.
+    pub t_final: Vec<R>,
+    /// 1 + position in the tile list of the last blended splat (0: none), per pixel.
+    pub n_contrib: Vec<u32>,
+}
+
+/// Images rendered from a view (row-major, `width × height`).
+#[derive(Debug, Clone, Default)]
+pub struct Render<R: Real> {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// α-blended intensity.
+    pub intensity: Vec<R>,
+    /// α-blended camera z, m (not normalised by the opacity).
+    pub depth: Vec<R>,
+    /// Accumulated opacity.
+    pub opacity: Vec<R>,
+    /// For the backward pass.
+    pub state: ForwardState<R>,
+}
+
+/// Per-pixel gradients of the loss; an empty slice means zero.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PixelGrads<'a, R: Real> {
+    /// ∂L/∂intensity.
+    pub intensity: &'a [R],
+    /// ∂L/∂depth.
+    pub depth: &'a [R],
+    /// ∂L/∂opacity.
+    pub opacity: &'a [R],
+}
+
+/// Gradients of every Gaussian parameter (same layout as the map) and of the pose.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Gradients<R: Real> {
+    /// ∂L/∂ each map parameter.
+    pub map: GaussianMap<R>,
+    /// ∂L/∂(ρ, θ) for camera_from_world ← exp(δ)·camera_from_world (translation first).
+    pub pose: [f64; 6],
+}
+
+/// A differentiable Gaussian rasterizer.
+pub trait Rasterizer<R: Real> {
+    /// Renders intensity, depth and opacity.
+    fn render(&self, map: &GaussianMap<R>, view: &View) -> Render<R>;
+    /// Gradients of a loss given per-pixel gradients on the outputs of `render` (same map and view).
+    fn backward(&self, map: &GaussianMap<R>, view: &View, render: &Render<R>, grads: &PixelGrads<R>) -> Result<Gradients<R>>;
+}
+
+/// The rasterizer backend, a configuration key (`backend = "cpu"`). It implements
+/// [`Rasterizer`] by dispatching to the chosen implementation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// [`CpuRasterizer`]: tiled, multi-threaded, SIMD for f32.
+    #[default]
+    Cpu,
+}
+
+impl<R: Real> Rasterizer<R> for Backend {
+    fn render(&self, map: &GaussianMap<R>, view: &View) -> Render<R> {
+        match self {
+            Backend::Cpu => CpuRasterizer.render(map, view),
+        }
+    }
+
+    fn backward(&self, map: &GaussianMap<R>, view: &View, render: &Render<R>, grads: &PixelGrads<R>) -> Result<Gradients<R>> {
+        match self {
+            Backend::Cpu => CpuRasterizer.backward(map, view, render, grads),
+        }
+    }
+}

@@ -1,0 +1,95 @@
+//! `isotherm slam` (a system on a sequence folder or a ROS 2 bag) and `isotherm bench-slam`.
+
+use super::progress;
+use anyhow::Result;
+use isotherm::slam_cli::{self, SlamOptions};
+use isotherm_sequence::bag_reader::BagTopics;
+use isotherm_sequence::layout::{CAM0_TOPIC, DEPTH0_TOPIC, IMU0_TOPIC};
+use std::path::PathBuf;
+
+/// Run PI-EAT-SLAM on a sequence folder or a ROS 2 bag.
+#[derive(clap::Args)]
+pub struct SlamArgs {
+    /// Sequence folder, or a ROS 2 bag (folder with metadata.yaml, or an .mcap file).
+    sequence: PathBuf,
+    /// Output folder (appears only when complete).
+    #[arg(long)]
+    out: PathBuf,
+    /// Configuration TOML (every key optional; see `isotherm_slam::pi_eat::PiEatConfig`).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override a configuration key: KEY=VALUE (TOML value), repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Also write the trajectory to this file.
+    #[arg(long)]
+    trajectory: Option<PathBuf>,
+    /// Replace an existing non-empty output folder.
+    #[arg(long)]
+    force: bool,
+    /// Kalibr calibration of a bag input (default: calibration.yaml in the bag folder or next to it).
+    #[arg(long)]
+    calibration: Option<PathBuf>,
+    /// Thermal image topic of a bag input (mono16 / 16UC1).
+    #[arg(long, default_value = CAM0_TOPIC)]
+    thermal_topic: String,
+    /// Depth image topic of a bag input (32FC1 m / 16UC1 mm).
+    #[arg(long, default_value = DEPTH0_TOPIC)]
+    depth_topic: String,
+    /// IMU topic of a bag input.
+    #[arg(long, default_value = IMU0_TOPIC)]
+    imu_topic: String,
+}
+
+impl SlamArgs {
+    pub fn run(self) -> Result<()> {
+        let topics = BagTopics { thermal: self.thermal_topic, depth: self.depth_topic, imu: self.imu_topic };
+        let options = SlamOptions {
+            config: self.config,
+            set: self.set,
+            force: self.force,
+            trajectory: self.trajectory,
+            calibration: self.calibration,
+            topics,
+        };
+        let bar = progress::bar("{bar:40} {pos}/{len} frames {elapsed} eta {eta}");
+        let output = slam_cli::run(&self.sequence, &self.out, &options, progress::callback(&bar))?;
+        bar.finish_and_clear();
+        let t = &output.timing;
+        let lost = output.frames.iter().filter(|f| f.lost).count();
+        println!(
+            "{}: {} frames, {} keyframes, {} lost, {} Gaussians, {:.2} FPS (tracking {:.1} ms/frame, mapping {:.1} ms/frame alongside)",
+            self.out.display(),
+            t.frames,
+            output.common.keyframes.len(),
+            lost,
+            output.common.map.len(),
+            t.fps,
+            t.tracking_ms,
+            t.mapping_ms
+        );
+        Ok(())
+    }
+}
+
+/// Measure PI-EAT-SLAM per component on a sequence (median of several runs).
+#[derive(clap::Args)]
+pub struct BenchSlamArgs {
+    /// Sequence folder.
+    sequence: PathBuf,
+    /// Runs (median reported).
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Configuration overrides KEY=VALUE.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+impl BenchSlamArgs {
+    pub fn run(self) -> Result<()> {
+        anyhow::ensure!(self.runs >= 1, "--runs must be at least 1");
+        let options = SlamOptions { set: self.set, ..Default::default() };
+        print!("{}", slam_cli::bench(&self.sequence, &options, self.runs)?);
+        Ok(())
+    }
+}
