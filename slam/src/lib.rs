@@ -33,6 +33,7 @@ pub mod se3;
 mod simd;
 pub mod tiles;
 pub mod tracking;
+pub mod trajectory;
 pub mod undistort;
 
 pub use camera::{Intrinsics, View};
