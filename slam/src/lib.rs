@@ -19,6 +19,7 @@ pub mod ge_klt;
 pub mod imgproc;
 pub mod keyframes;
 pub mod mapping;
+pub mod microbolometer;
 pub mod optim;
 pub mod photometric;
 pub mod pi_eat;
