@@ -1,12 +1,15 @@
 //! `isotherm bench-rasterizer`: forward and forward + backward times of the CPU rasterizer on
 //! two synthetic maps — a SLAM-like room ([`surface_map`]) and a dense volume of large,
 //! overlapping splats ([`volume_map`], the stress case) — median of several runs, each at 1 thread (the baseline) and at
-//! all cores in the same run; and `isotherm map-info`.
+//! all cores in the same run; the microbolometer-aware render (`--microbolometer`, L rasters
+//! combined by per-pixel weights, [`microbolometer`]); and `isotherm map-info`.
 
 use crate::bench::median;
 use isotherm_sequence::Pose;
+use isotherm_slam::microbolometer::{self, FrameInput, MicrobolometerParams, PixelWeights, UndistortionMap};
 use isotherm_slam::rasterizer::{CpuRasterizer, PixelGrads, Rasterizer};
 use isotherm_slam::{Gaussian, GaussianMap, Intrinsics, View};
+use nalgebra::{UnitQuaternion, Vector3};
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -128,6 +131,57 @@ pub fn rasterizer(scenes: &[String], counts: &[usize], runs: usize) -> String {
                     let _ =
                         writeln!(out, "| {scene} | {w}×{h} | {n} | {visible} | {entries} | {threads} | {f:.2} | {b:.2} | {speedup:.2} |");
                 }
+            }
+        }
+    }
+    out
+}
+
+fn time_microbolometer(map: &GaussianMap<f32>, weights: &PixelWeights, intrinsics: Intrinsics, poses: &[Pose], runs: usize) -> (f64, f64) {
+    let n = weights.raw_width * weights.raw_height;
+    let grad: Vec<f32> = (0..n).map(|i| ((i % 7) as f32 - 3.0) / n as f32).collect();
+    let frame = FrameInput::<f32> { intrinsics, poses, timestamp_ns: 0, offsets: None };
+    let (mut fwd, mut both) = (Vec::new(), Vec::new());
+    for _ in 0..runs + 1 {
+        let start = Instant::now();
+        let Ok(r) = microbolometer::render(&CpuRasterizer, map, weights, &frame) else { return (f64::NAN, f64::NAN) };
+        let t_fwd = start.elapsed().as_secs_f64();
+        let _ = microbolometer::backward(&CpuRasterizer, map, weights, &frame, &r, &grad);
+        fwd.push(t_fwd);
+        both.push(start.elapsed().as_secs_f64());
+    }
+    // The first run warms caches and allocators; it is not counted.
+    (median(fwd[1..].to_vec()) * 1e3, median(both[1..].to_vec()) * 1e3)
+}
+
+/// The microbolometer-aware render (Markdown table): L = 5 rasters over the 36 ms window of a
+/// camera yawing at 2 rad/s in the [`surface_map`] room, τ 8 ms, 27.8 µs per row, `n`
+/// Gaussians, at 160×128 and 320×256, 1 thread and all cores; the sharp single raster (L = 1)
+/// for comparison.
+pub fn microbolometer(n: usize, runs: usize) -> String {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut out = String::from(
+        "| resolution | Gaussians | rasters L | threads | forward ms | forward + backward ms | speed-up vs 1 thread |\n|---|---|---|---|---|---|---|\n",
+    );
+    for (w, h) in [(160usize, 128usize), (320, 256)] {
+        let intrinsics = Intrinsics::from_hfov(w, h, 60.0);
+        let map = surface_map(n, &intrinsics);
+        for l in [5, 1] {
+            let params = MicrobolometerParams { num_rasters: l, ..MicrobolometerParams::default() };
+            let Ok(weights) = PixelWeights::new(&params, &UndistortionMap::identity(w, h)) else { continue };
+            let poses: Vec<Pose> = weights
+                .schedule
+                .offsets_s
+                .iter()
+                .map(|&t| Pose::from_parts(Default::default(), UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -2.0 * t)))
+                .collect();
+            let mut base = None;
+            for threads in [1, cores] {
+                let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else { continue };
+                let (f, b) = pool.install(|| time_microbolometer(&map, &weights, intrinsics, &poses, runs));
+                let speedup = base.map_or(1.0, |b0: f64| b0 / b);
+                base.get_or_insert(b);
+                let _ = writeln!(out, "| {w}×{h} | {n} | {l} | {threads} | {f:.2} | {b:.2} | {speedup:.2} |");
             }
         }
     }

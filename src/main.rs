@@ -194,6 +194,9 @@ enum Command {
         /// Scenes: `surface` (SLAM-like room) and/or `volume` (dense large splats).
         #[arg(long, value_delimiter = ',', default_values_t = ["surface".to_string(), "volume".to_string()])]
         scenes: Vec<String>,
+        /// Instead, time the microbolometer-aware render (L = 5, 30k Gaussians, 160×128 and 320×256).
+        #[arg(long)]
+        microbolometer: bool,
     },
     /// Print the band radiance L(T) (W·m⁻²·sr⁻¹) and dL/dT of blackbody temperatures (K).
     Radiance {
@@ -624,8 +627,12 @@ fn run() -> Result<()> {
             let options = isotherm::slam_cli::SlamOptions { set, ..Default::default() };
             print!("{}", isotherm::slam_cli::bench(&sequence, &options, runs)?);
         }
-        Command::BenchRasterizer { runs, counts, scenes } => {
+        Command::BenchRasterizer { runs, counts, scenes, microbolometer } => {
             anyhow::ensure!(runs >= 1, "--runs must be at least 1");
+            if microbolometer {
+                print!("{}", isotherm::bench_raster::microbolometer(30_000, runs));
+                return Ok(());
+            }
             if let Some(bad) = scenes.iter().find(|s| !["surface", "volume"].contains(&s.as_str())) {
                 anyhow::bail!("--scenes: unknown scene {bad:?} (expected surface or volume)");
             }
