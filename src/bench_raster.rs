@@ -2,7 +2,7 @@
 //! two synthetic maps — a SLAM-like room ([`surface_map`]) and a dense volume of large,
 //! overlapping splats ([`volume_map`], the stress case) — median of several runs, each at 1 thread (the baseline) and at
 //! all cores in the same run; the microbolometer-aware render (`--microbolometer`, L rasters
-//! combined by per-pixel weights, [`microbolometer`]); and `isotherm map-info`.
+//! combined by per-pixel weights, [`microbolometer()`]); and `isotherm map-info`.
 
 use crate::bench::median;
 use isotherm_sequence::Pose;

@@ -3,8 +3,8 @@
 //! tests).
 //!
 //! Forward: the L rasters R_l = R(T(t_l)) are rendered in parallel (rayon), then each raw pixel
-//! combines its L × 4 bilinear taps, n̂_p = Σ_l w_{p,l} Σ_k b_{p,k}·R_l[q_{p,k}] + o_p(t) + g(t).
-//! Backward: ∂L/∂R_l[q] = Σ_{(p, b) ∈ taps⁻¹(q)} b·w_{p,l}·∂L/∂n̂_p is a gather over the
+//! combines its L × 4 bilinear taps, n̂_p = Σ_l w_{p,l} Σ_k b_{p,k}·R_l(q_{p,k}) + o_p(t) + g(t).
+//! Backward: ∂L/∂R_l(q) = Σ_{(p, b) ∈ taps⁻¹(q)} b·w_{p,l}·∂L/∂n̂_p is a gather over the
 //! precomputed transpose (parallel over raster rows, each sum in increasing raw-pixel order),
 //! then each raster's backward runs in parallel; map gradients are summed over l = 0 … L − 1
 //! in that order, so results do not depend on the thread count.
@@ -73,7 +73,7 @@ fn check_frame<T: Real>(weights: &PixelWeights, frame: &FrameInput<T>) -> Result
     Ok(())
 }
 
-/// Σ_l w_{p,l} Σ_k b_{p,k}·R_l[q_{p,k}] for every raw pixel.
+/// Σ_l w_{p,l} Σ_k b_{p,k}·R_l(q_{p,k}) for every raw pixel.
 pub fn combine<T: Real>(weights: &PixelWeights, rasters: &[&[T]]) -> Vec<T> {
     let (w, l) = (weights.raw_width, weights.num_rasters());
     let mut out = vec![T::zero(); w * weights.raw_height];
