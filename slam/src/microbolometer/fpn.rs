@@ -59,7 +59,26 @@ impl<T: Real> UniformSpline<T> {
 
     /// Number of control points.
     pub fn num_control_points(&self) -> usize {
-        self.control_points.len() / self.channels
+        self.control_points.len() / self.channels.max(1)
+    }
+
+    /// Checks the invariants (the fields are public): order, channels and knot interval
+    /// positive, whole control points, at least `order` of them.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.knot_interval_s > 0.0 && self.knot_interval_s.is_finite()) {
+            return Err(MicrobolometerError::NotPositive { name: "knot_interval_s", value: self.knot_interval_s });
+        }
+        if self.order == 0 || self.channels == 0 {
+            return Err(MicrobolometerError::NotPositive { name: if self.order == 0 { "order" } else { "channels" }, value: 0.0 });
+        }
+        if !self.control_points.len().is_multiple_of(self.channels) || self.num_control_points() < self.order {
+            return Err(MicrobolometerError::SizeMismatch {
+                what: "spline control values (at least order × channels, whole control points)",
+                expected: self.order * self.channels,
+                found: self.control_points.len(),
+            });
+        }
+        Ok(())
     }
 
     /// End of the domain, ns.
@@ -70,6 +89,9 @@ impl<T: Real> UniformSpline<T> {
 
     /// Appends copies of the last control point until `timestamp_ns` is in the domain.
     pub fn extend_to(&mut self, timestamp_ns: i64) {
+        if self.validate().is_err() {
+            return; // nothing to copy; evaluation reports the error
+        }
         while timestamp_ns > self.end_ns() {
             let last = self.control_points[self.control_points.len() - self.channels..].to_vec();
             self.control_points.extend_from_slice(&last);
@@ -78,6 +100,7 @@ impl<T: Real> UniformSpline<T> {
 
     /// The basis at `timestamp_ns`; an error outside the domain.
     pub fn basis(&self, timestamp_ns: i64) -> Result<SplineBasis> {
+        self.validate()?;
         if timestamp_ns < self.start_ns || timestamp_ns > self.end_ns() {
             return Err(MicrobolometerError::OutsideSpline { timestamp_ns, start_ns: self.start_ns, end_ns: self.end_ns() });
         }
@@ -225,5 +248,11 @@ mod tests {
         let b0 = c.basis(0).unwrap().weights;
         assert!((b0[0] - 1.0 / 6.0).abs() < 1e-12 && (b0[1] - 4.0 / 6.0).abs() < 1e-12 && b0[3].abs() < 1e-12, "{b0:?}");
         assert!(UniformSpline::<f32>::new(0, 0.0, 2, 1).is_err());
+        let mut broken = UniformSpline::<f32>::new(0, 1.0, 2, 3).unwrap();
+        broken.control_points.pop();
+        assert!(broken.eval(0).is_err());
+        broken.channels = 0;
+        broken.extend_to(10_000_000_000);
+        assert!(broken.eval(0).is_err());
     }
 }

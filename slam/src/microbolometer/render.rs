@@ -66,6 +66,9 @@ fn check_frame<T: Real>(weights: &PixelWeights, frame: &FrameInput<T>) -> Result
     }
     if let Some(o) = frame.offsets {
         let n = weights.raw_width * weights.raw_height;
+        if o.intensity.channels != 1 {
+            return Err(MicrobolometerError::SizeMismatch { what: "intensity spline channels", expected: 1, found: o.intensity.channels });
+        }
         if o.fpn.channels != n {
             return Err(MicrobolometerError::SizeMismatch { what: "FPN spline channels (raw pixels)", expected: n, found: o.fpn.channels });
         }

@@ -74,6 +74,89 @@ fn closed_form_weights_match_quadrature_and_sum_to_one() {
     assert_eq!(sharp.times_ns(1_000), vec![1_000 + 3_544_500]);
 }
 
+/// Linear radiance in time is interpolated exactly by the rasters, so the weighted sum equals
+/// the exact integral to rounding.
+const LINEAR_EXACTNESS_TOLERANCE: f64 = 1e-12;
+
+#[test]
+fn weights_integrate_linear_radiance_exactly_and_quadratic_radiance_at_second_order() {
+    let base = MicrobolometerParams::default();
+    let tau = base.tau_s;
+    let t_p = 3.3e-3; // a middle row of 320×256
+    let mut errors = Vec::new();
+    for l in [2usize, 3, 5, 9, 17, 33] {
+        let schedule = RasterSchedule::new(&MicrobolometerParams { num_rasters: l, ..base }, 320, 256).unwrap();
+        let t = &schedule.offsets_s;
+        let mut w = vec![0.0; l];
+        weights::temporal_weights(t, tau, t_p, &mut w);
+        // Exact truncated-kernel moments: ∫k = E, ∫k·s = E·(s − τ), ∫k·s² = E·(s² − 2τs + 2τ²).
+        let e = |s: f64| ((s - t_p) / tau).exp();
+        let (a, b) = (t[0], t_p);
+        let m0 = e(b) - e(a);
+        let m1 = (e(b) * (b - tau) - e(a) * (a - tau)) / m0;
+        let m2 = (e(b) * (b * b - 2.0 * tau * b + 2.0 * tau * tau) - e(a) * (a * a - 2.0 * tau * a + 2.0 * tau * tau)) / m0;
+        let lin: f64 = w.iter().zip(t).map(|(w, t)| w * (0.3 + 20.0 * t)).sum();
+        assert!((lin - (0.3 + 20.0 * m1)).abs() < LINEAR_EXACTNESS_TOLERANCE, "L = {l}: {lin} vs {}", 0.3 + 20.0 * m1);
+        let quad: f64 = w.iter().zip(t).map(|(w, t)| w * t * t).sum();
+        errors.push((quad - m2) / (m2 - m1 * m1));
+        eprintln!(
+            "L = {l}: linear exact to {:.1e}; quadratic error / kernel variance {:.3e}",
+            (lin - (0.3 + 20.0 * m1)).abs(),
+            errors.last().unwrap()
+        );
+    }
+    // Piecewise-linear interpolation overestimates s² by ≤ Δ²/4 (nested grids: monotone, ~4× per halving).
+    for k in 1..errors.len() {
+        assert!(errors[k] >= 0.0 && errors[k] < errors[k - 1], "{errors:?}");
+    }
+}
+
+#[test]
+fn undistortion_of_a_calibrated_camera_inverts_radtan() {
+    let camera = isotherm_sequence::CameraCalibration {
+        camera_model: "pinhole".into(),
+        intrinsics: [180.0, 181.0, 79.5, 63.5],
+        distortion_model: "radtan".into(),
+        distortion_coeffs: [-0.08, 0.02, 0.0005, -0.0003],
+        resolution: [160, 128],
+        t_cam_imu: [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]],
+        timeshift_cam_imu: 0.0,
+        rostopic: "/cam0/image_raw".into(),
+        thermal: isotherm_sequence::ThermalCalibration {
+            tau_s: 0.008,
+            line_time_s: 27.8e-6,
+            pixel_time_s: 0.0,
+            frame_rate_hz: 30.0,
+            adc_bits: 14,
+            counts_per_radiance: 1.0,
+            counts_offset: 0.0,
+            radiometry: isotherm_sequence::Radiometry { r: 1.0, b: 1.0, f: 1.0, o: 0.0 },
+            netd_k: 0.05,
+            band_um: [8.0, 14.0],
+        },
+    };
+    let map = UndistortionMap::from_calibration(&camera);
+    let [fx, fy, cx, cy] = camera.intrinsics;
+    let [k1, k2, p1, p2] = camera.distortion_coeffs;
+    let mut worst: f64 = 0.0;
+    for (i, &[u, v]) in map.positions.iter().enumerate() {
+        let (x, y) = ((u - 0.5 - cx) / fx, (v - 0.5 - cy) / fy);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + k1 * r2 + k2 * r2 * r2;
+        let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+        let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+        let (px, py) = (fx * xd + cx, fy * yd + cy);
+        worst = worst.max((px - (i % 160) as f64).abs()).max((py - (i / 160) as f64).abs());
+    }
+    eprintln!("re-distorted raw pixel centres: worst error {worst:.2e} px");
+    assert!(worst < UNDISTORT_TOLERANCE_PX);
+    let corner = map.positions[0];
+    assert!(corner[0] < 0.5 && corner[1] < 0.5, "barrel distortion pushes the raw corner outside the pinhole grid: {corner:?}");
+}
+
+/// The fixed-point radtan inversion (30 iterations) is exact to well below a pixel.
+const UNDISTORT_TOLERANCE_PX: f64 = 1e-9;
+
 #[test]
 fn bad_parameters_and_sizes_are_errors_not_panics() {
     let p = MicrobolometerParams::default();
