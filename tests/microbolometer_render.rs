@@ -60,6 +60,8 @@ fn the_l_raster_render_predicts_the_simulated_signal_better_than_a_sharp_render(
     let frames = &sequence.frames;
     let (fit_frames, test_frame) = ([0usize, 10], 5usize);
     let t_first = |k: usize| frames[k].first_row_ns as f64 * 1e-9;
+    // Mid-readout after the first row (pixel_time 0 in this scenario), s.
+    let half_readout_s = 0.5 * (camera.resolution[1] - 1) as f64 * camera.thermal.line_time_s;
     for k in fit_frames {
         eprintln!("fit frame {k}: |ω| {:.3} rad/s", rate(t_first(k)));
         assert!(rate(t_first(k)) < 0.3, "fit frames are taken at rest");
@@ -83,7 +85,7 @@ fn the_l_raster_render_predicts_the_simulated_signal_better_than_a_sharp_render(
     let mut map = GaussianMap::<f32>::new();
     for (i, &k) in fit_frames.iter().enumerate() {
         let depth = undistorter.nearest(&image(read(&out, layout::GT_DEPTH_DIR, k))).data;
-        let world_from_camera = trajectory.pose(t_first(k) + 0.5 * 127.0 * 27.8e-6);
+        let world_from_camera = trajectory.pose(t_first(k) + half_readout_s);
         for y in (0..h).step_by(2) {
             for x in (0..w).step_by(2) {
                 let z = f64::from(depth[y * w + x]);
@@ -108,7 +110,7 @@ fn the_l_raster_render_predicts_the_simulated_signal_better_than_a_sharp_render(
         }
     }
     eprintln!("map: {} Gaussians", map.len());
-    let mid = |k: usize| camera_from_world(t_first(k) + 0.5 * 127.0 * 27.8e-6);
+    let mid = |k: usize| camera_from_world(t_first(k) + half_readout_s);
     let mut adam = MapAdam::new(LearningRates { means: 2e-4, log_scales: 5e-3, rotations: 1e-3, opacity_logits: 2e-2, intensities: 5e-3 });
     let fit_error = |map: &GaussianMap<f32>| -> f64 {
         fit_frames
