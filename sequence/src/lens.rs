@@ -2,7 +2,8 @@
 //! on normalised image coordinates (x, y) = (X/Z, Y/Z):
 //!   r² = x² + y², radial = 1 + k1·r² + k2·r⁴,
 //!   x_d = x·radial + 2·p1·x·y + p2·(r² + 2x²),  y_d = y·radial + p1·(r² + 2y²) + 2·p2·x·y.
-//! The one definition the simulator (projecting) and the SLAM (undistorting) share.
+//! The one definition the simulator (projecting, casting rays) and the SLAM (undistorting)
+//! share.
 
 /// Radial-tangential distortion coefficients, Kalibr order.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +37,28 @@ impl Radtan {
         let radial = 1.0 + k1 * r2 + k2 * r2 * r2;
         [x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x), y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y]
     }
+
+    /// Undistorts: the normalised (x, y) whose distortion is (x_d, y_d), by Newton's method
+    /// from (x_d, y_d) with a forward-difference Jacobian (at most 30 steps, stopping below
+    /// 1e-14 in normalised units; converges for the distortion of real thermal lenses).
+    pub fn undistort(&self, xd: f64, yd: f64) -> [f64; 2] {
+        let (mut x, mut y) = (xd, yd);
+        for _ in 0..30 {
+            let [fxd, fyd] = self.distort(x, y);
+            let (ex, ey) = (fxd - xd, fyd - yd);
+            if ex.abs() < 1e-14 && ey.abs() < 1e-14 {
+                break;
+            }
+            let h = 1e-7;
+            let [ax, ay] = self.distort(x + h, y);
+            let [bx, by] = self.distort(x, y + h);
+            let (j00, j10, j01, j11) = ((ax - fxd) / h, (ay - fyd) / h, (bx - fxd) / h, (by - fyd) / h);
+            let det = j00 * j11 - j01 * j10;
+            x -= (j11 * ex - j01 * ey) / det;
+            y -= (-j10 * ex + j00 * ey) / det;
+        }
+        [x, y]
+    }
 }
 
 #[cfg(test)]
@@ -53,5 +76,15 @@ mod tests {
         assert!((y - (-0.2 * radial + 1e-3 * (r2 + 0.08) + 2.0 * -2e-3 * 0.3 * -0.2)).abs() < 1e-15);
         assert_eq!(Radtan::from_coeffs([0.0; 4]).distort(0.3, -0.2), [0.3, -0.2]);
         assert!(Radtan::from_coeffs([0.0; 4]).is_identity() && !d.is_identity());
+    }
+
+    #[test]
+    fn undistortion_inverts_distortion() {
+        let d = Radtan::from_coeffs([-0.3, 0.1, 1e-3, -2e-3]);
+        for (x, y) in [(0.0, 0.0), (0.3, -0.2), (-0.45, 0.35), (0.5, 0.4)] {
+            let [xd, yd] = d.distort(x, y);
+            let [ux, uy] = d.undistort(xd, yd);
+            assert!((ux - x).abs() < 1e-12 && (uy - y).abs() < 1e-12, "({x}, {y}) -> ({ux}, {uy})");
+        }
     }
 }

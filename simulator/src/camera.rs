@@ -92,22 +92,7 @@ impl PinholeRadtan {
     pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
         let [fx, fy, cx, cy] = self.intrinsics;
         let (xd, yd) = ((u - cx) / fx, (v - cy) / fy);
-        let (mut x, mut y) = (xd, yd);
-        for _ in 0..30 {
-            let (fxd, fyd) = self.distort(x, y);
-            let (ex, ey) = (fxd - xd, fyd - yd);
-            if ex.abs() < 1e-14 && ey.abs() < 1e-14 {
-                break;
-            }
-            // Numerical Jacobian of the distortion (2×2), cheap and robust.
-            let h = 1e-7;
-            let (ax, ay) = self.distort(x + h, y);
-            let (bx, by) = self.distort(x, y + h);
-            let (j00, j10, j01, j11) = ((ax - fxd) / h, (ay - fyd) / h, (bx - fxd) / h, (by - fyd) / h);
-            let det = j00 * j11 - j01 * j10;
-            x -= (j11 * ex - j01 * ey) / det;
-            y -= (-j10 * ex + j00 * ey) / det;
-        }
+        let [x, y] = isotherm_sequence::lens::Radtan::from_coeffs(self.distortion).undistort(xd, yd);
         Vector3::new(x, y, 1.0).normalize()
     }
 }

@@ -8,7 +8,9 @@
 //!   [`Rasterizer`] seam (the CPU backend, its brute-force reference, the [`Backend`] key);
 //! - [`frontend`]: undistortion, preprocessing, OpenCV-conformant image operations, GE-KLT;
 //! - [`mapping`]: the map state, densification and pruning, losses, optimisers, PLY maps;
-//! - [`trajectory`]: SE(3) and the continuous-time trajectory;
+//! - [`trajectory`]: SE(3), the continuous-time B-spline trajectory, IMU residuals;
+//! - [`microbolometer`]: the microbolometer-aware render of TRGS-SLAM (τ blur, rolling
+//!   shutter, FPN and intensity splines) over any [`Rasterizer`];
 //! - [`system`]: the life cycle every system follows (`observe` each frame, then `finish`)
 //!   and the driver that feeds it a sequence;
 //! - one folder per system: [`pi_eat`] (PI-EAT-SLAM, thermal + depth).
@@ -20,6 +22,7 @@ pub mod cpu_features;
 pub mod error;
 pub mod frontend;
 pub mod mapping;
+pub mod microbolometer;
 pub mod pi_eat;
 pub mod raster;
 pub mod real;

@@ -44,11 +44,18 @@ pub struct BenchRasterizerArgs {
     /// Scenes: `surface` (SLAM-like room) and/or `volume` (dense large splats).
     #[arg(long, value_delimiter = ',', default_values_t = ["surface".to_string(), "volume".to_string()])]
     scenes: Vec<String>,
+    /// Instead, time the microbolometer-aware render (L = 5 and 1, 30k Gaussians, 160×128 and 320×256).
+    #[arg(long)]
+    microbolometer: bool,
 }
 
 impl BenchRasterizerArgs {
     pub fn run(self) -> Result<()> {
         anyhow::ensure!(self.runs >= 1, "--runs must be at least 1");
+        if self.microbolometer {
+            print!("{}", isotherm::bench_raster::microbolometer(30_000, self.runs));
+            return Ok(());
+        }
         if let Some(bad) = self.scenes.iter().find(|s| !["surface", "volume"].contains(&s.as_str())) {
             anyhow::bail!("--scenes: unknown scene {bad:?} (expected surface or volume)");
         }
