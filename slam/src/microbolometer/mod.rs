@@ -41,6 +41,7 @@
 pub mod fpn;
 pub mod loss;
 pub mod render;
+pub mod spline_poses;
 #[cfg(test)]
 mod tests;
 pub mod weights;
@@ -48,6 +49,7 @@ pub mod weights;
 pub use fpn::{OffsetGradients, OffsetParams, SensorOffsets, UniformSpline};
 pub use loss::{fpn_mean_regulariser, l1_loss, FpnRegulariser, ImageLoss, FPN_MEAN_WEIGHT};
 pub use render::{backward, render, FrameInput, MicrobolometerGradients, MicrobolometerRender};
+pub use spline_poses::{raster_poses, ControlPointGradients, RasterPoses};
 pub use weights::{MicrobolometerParams, PixelWeights, RasterSchedule, UndistortionMap};
 
 /// Errors of the microbolometer renderer (bad parameters and mismatched sizes).
@@ -117,6 +119,9 @@ pub enum MicrobolometerError {
     /// The rasterizer's backward pass failed.
     #[error(transparent)]
     Rasterizer(#[from] crate::error::SlamError),
+    /// The trajectory could not give a raster's pose (a time outside the spline).
+    #[error(transparent)]
+    Trajectory(#[from] crate::trajectory::TrajectoryError),
 }
 
 /// Result alias of this module.

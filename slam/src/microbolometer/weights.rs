@@ -127,7 +127,7 @@ impl RasterSchedule {
 
     /// Absolute raster times of a frame whose first pixel is read at `first_row_ns`, ns (rounded).
     pub fn times_ns(&self, first_row_ns: i64) -> Vec<i64> {
-        self.offsets_s.iter().map(|&o| first_row_ns + (o * 1e9).round() as i64).collect()
+        self.offsets_s.iter().map(|&o| first_row_ns + isotherm_sequence::seconds_to_ns(o)).collect()
     }
 }
 
