@@ -107,6 +107,26 @@ fn unknown_keys_in_harness_tables_are_located() {
 }
 
 #[test]
+fn an_unknown_backend_is_located() {
+    let full = format!("{}\n[slam]\nsystem = \"pi-eat\"\nbackend = \"quantum\"\n", small_scenario());
+    let line = full.lines().position(|l| l.starts_with("backend =")).unwrap() + 1;
+    run_rejected(
+        "backend",
+        "[slam]\nsystem = \"pi-eat\"\nbackend = \"quantum\"\n",
+        &[&format!("scenario.toml:{line}"), "slam.backend", "quantum"],
+    );
+}
+
+#[test]
+fn simulator_errors_after_the_harness_tables_name_the_file_line() {
+    // The simulator parses the file without the harness tables; its error lines are the file's.
+    let tables = "[slam]\ncommand = \"true\"\n[criteria]\nate_rmse_m = 0.1\n[output]\nrosbag = false\nbogus_key = 3\n";
+    let full = format!("{}\n{tables}", small_scenario());
+    let line = full.lines().position(|l| l.starts_with("bogus_key")).unwrap() + 1;
+    run_rejected("sim-line", tables, &[&format!("scenario.toml:{line}"), "bogus_key"]);
+}
+
+#[test]
 fn unknown_placeholders_and_bad_templates_are_rejected() {
     run_rejected(
         "placeholder",

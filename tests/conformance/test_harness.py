@@ -195,3 +195,17 @@ def test_shards_partition_the_seeds(tmp_path):
                        check=True, capture_output=True)
     names = [sorted(p.name for p in (tmp_path / f"s{i}").iterdir()) for i in range(3)]
     assert names == [["batch-1", "batch-4"], ["batch-2", "batch-5"], ["batch-3"]]
+
+
+def test_a_trial_whose_record_cannot_be_written_is_an_error(selftest_run, tmp_path):
+    """`--resume` and `--shard` trust trial.json: failing to write it must not pass silently."""
+    _, _, _, _, cache = selftest_run
+    out = tmp_path / "out"
+    blocker = out / "trials" / "selftest-perfect" / "seed-11" / "trial.json"
+    blocker.mkdir(parents=True)
+    (blocker / "keep").write_text("a directory where trial.json goes")
+    result = subprocess.run([BIN, "run", SELFTEST / "perfect.toml", "--out", out, "--cache", cache], capture_output=True, text=True)
+    assert result.returncode == 2, result.stderr
+    scenario = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert scenario["verdict"] == "ERROR", scenario
+    assert "storing the trial" in json.dumps(scenario), scenario
