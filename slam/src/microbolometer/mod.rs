@@ -38,6 +38,8 @@
 //!   the caller's choice (a background Gaussian or map term) and is not part of this module.
 //! - A window shorter than the readout is rejected instead of producing negative weights.
 
+#[cfg(test)]
+mod convergence_tests;
 pub mod fpn;
 pub mod loss;
 pub mod render;
