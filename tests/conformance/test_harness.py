@@ -198,14 +198,17 @@ def test_shards_partition_the_seeds(tmp_path):
 
 
 def test_a_trial_whose_record_cannot_be_written_is_an_error(selftest_run, tmp_path):
-    """`--resume` and `--shard` trust trial.json: failing to write it must not pass silently."""
+    """`--resume` and `--shard` trust trial.json: failing to write it must not pass silently.
+    The system itself blocks the file (a folder where trial.json goes) before it succeeds."""
     _, _, _, _, cache = selftest_run
+    text = (SELFTEST / "perfect.toml").read_text()
+    text = text.replace('command = "python3', 'command = "mkdir -p {output_dir}/../trial.json/keep && python3')
+    text = text.replace("../../tests/fake_slam.py", str(ROOT / "tests" / "fake_slam.py"))
+    scenario = tmp_path / "perfect.toml"
+    scenario.write_text(text)
     out = tmp_path / "out"
-    blocker = out / "trials" / "selftest-perfect" / "seed-11" / "trial.json"
-    blocker.mkdir(parents=True)
-    (blocker / "keep").write_text("a directory where trial.json goes")
-    result = subprocess.run([BIN, "run", SELFTEST / "perfect.toml", "--out", out, "--cache", cache], capture_output=True, text=True)
-    assert result.returncode == 2, result.stderr
-    scenario = json.loads((out / "summary.json").read_text())["scenarios"][0]
-    assert scenario["verdict"] == "ERROR", scenario
-    assert "storing the trial" in json.dumps(scenario), scenario
+    result = subprocess.run([BIN, "run", scenario, "--out", out, "--cache", cache], capture_output=True, text=True)
+    assert result.returncode == 2, result.stdout + result.stderr
+    summary = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert summary["verdict"] == "ERROR", summary
+    assert "storing the trial" in json.dumps(summary), summary
