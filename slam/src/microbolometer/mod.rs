@@ -22,8 +22,9 @@
 //!   therefore renders its intensity everywhere whatever the motion.
 //! - L = 1 is the sharp mode ("no blur/RS modelling" ablation): one raster at mid-readout.
 //! - Poses are inputs, one camera_from_world per raster time ([`weights::RasterSchedule`]), and
-//!   gradients come back per raster pose in the rasterizer's left-perturbation convention, so a
-//!   trajectory model (e.g. a B-spline) chains them through its own pose Jacobian.
+//!   gradients come back per raster pose in the rasterizer's left-perturbation convention;
+//!   [`spline_poses`] takes the poses from the B-spline trajectory and chains the gradients
+//!   back to its control points.
 //! - Forward and backward are deterministic at any thread count.
 //!
 //! # Deviations from the official code (umautobots/trgs_slam)
