@@ -28,6 +28,7 @@ pub mod raster;
 pub mod real;
 pub mod system;
 pub mod trajectory;
+pub mod trgs;
 
 pub use error::{Result, SlamError};
 pub use raster::camera::{Intrinsics, View};
