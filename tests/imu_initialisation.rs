@@ -27,10 +27,12 @@ use std::time::Instant;
 const VISUAL_PER_METRE: f64 = 0.37;
 /// Acceptance: relative scale error (the brief's 1 %).
 const SCALE_TOLERANCE: f64 = 0.01;
-/// Scale tolerance with noisy visual poses: the measured error is −2.2 % (errors in the
+/// Scale tolerance with noisy visual poses: the measured error is −1.7 % (errors in the
 /// variables: the spline's acceleration carries the pose jitter, which biases a least-squares
 /// scale low; see the test), guarded here at 3 % until the initialisation integrates over windows.
 const NOISY_SCALE_TOLERANCE: f64 = 0.03;
+/// IMU samples summed per equation with noisy poses (0.2 s at 200 Hz).
+const NOISY_WINDOW_SAMPLES: usize = 40;
 /// Acceptance: gravity direction error, degrees.
 const GRAVITY_TOLERANCE_DEG: f64 = 0.5;
 /// Acceptance: bias errors as a fraction of the true bias norm.
@@ -123,7 +125,13 @@ struct Run {
 }
 
 /// Simulates, fits the visual spline over the first `duration_s` and initialises.
-fn run(scenario: &Scenario, duration_s: f64, pose_noise: Option<PoseNoise>, fit_options: &FitOptions) -> Run {
+fn run(
+    scenario: &Scenario,
+    duration_s: f64,
+    pose_noise: Option<PoseNoise>,
+    fit_options: &FitOptions,
+    init_options: &ImuInitOptions,
+) -> Run {
     let started = Instant::now();
     let trajectory = Trajectory::new(&scenario.trajectory, scenario.seed, None).unwrap();
     let imu = simulate(&scenario.imu, &trajectory, duration_s, scenario.seed);
@@ -133,7 +141,7 @@ fn run(scenario: &Scenario, duration_s: f64, pose_noise: Option<PoseNoise>, fit_
     let samples: Vec<ImuSample> = imu.measured.iter().filter(|s| s.timestamp_ns as f64 * 1e-9 <= duration_s).copied().collect();
     let extrinsics =
         ImuExtrinsics { camera_from_imu: scenario.imu.camera_from_imu(), timeshift_cam_imu_s: scenario.imu.timeshift_cam_imu_s };
-    let result = initialise(&fit.spline, &samples, &extrinsics, &noise(scenario), &ImuInitOptions::default());
+    let result = initialise(&fit.spline, &samples, &extrinsics, &noise(scenario), init_options);
     eprintln!(
         "{duration_s} s: {} poses, {} control points (fit residual max {:.1e} visual units), {} IMU samples; fit {fitted_s:.2} s, \
          initialisation {:.3} s",
@@ -152,9 +160,14 @@ fn mean(values: impl Iterator<Item = Vector3<f64>>) -> Vector3<f64> {
 }
 
 /// Runs the 10 s quickstart and asserts the acceptance tolerances.
-fn assert_quickstart_initialises(pose_noise: Option<PoseNoise>, fit_options: &FitOptions, scale_tolerance: f64) {
+fn assert_quickstart_initialises(
+    pose_noise: Option<PoseNoise>,
+    fit_options: &FitOptions,
+    init_options: &ImuInitOptions,
+    scale_tolerance: f64,
+) {
     let scenario = quickstart();
-    let run = run(&scenario, scenario.duration_s, pose_noise, fit_options);
+    let run = run(&scenario, scenario.duration_s, pose_noise, fit_options, init_options);
     let init = run.result.as_ref().unwrap_or_else(|e| panic!("{e}"));
     let expected_scale = 1.0 / VISUAL_PER_METRE;
     let expected_gravity = run.world_from_first.rotation.inverse() * Vector3::new(0.0, 0.0, -1.0);
@@ -222,14 +235,17 @@ fn assert_quickstart_initialises(pose_noise: Option<PoseNoise>, fit_options: &Fi
 
 #[test]
 fn quickstart_orbit_initialises_scale_gravity_and_biases() {
-    assert_quickstart_initialises(None, &FitOptions::default(), SCALE_TOLERANCE);
+    assert_quickstart_initialises(None, &FitOptions::default(), &ImuInitOptions::default(), SCALE_TOLERANCE);
 }
 
 /// With visual poses jittered by 1 mm and 0.05° per axis (a front end's noise), the spline is
-/// fitted at 1/10 s knots with those σ. The per-sample acceleration model is then limited by
-/// errors in the variables: at TRGS's 1/60 s the jitter's second derivative (~1 mm·(60 Hz)²) swamps
-/// the motion; measured scale errors are −28 % at 1/20 s knots, −2.2 % at 1/10 s (the jitter and
-/// the smoothing of the 2.5 Hz shake balance) and −15.5 % at 1/5 s (smoothing dominates).
+/// fitted at 1/10 s knots with those σ and the IMU equations are summed over 0.2 s windows
+/// ([`ImuInitOptions::window_samples`]). The limit is errors in the variables: the jitter,
+/// differentiated twice, biases a least-squares scale low. Measured scale errors (knots; samples
+/// per window 1, 20, 40): 1/60 s: degenerate (scale ≈ 0), −50 %, −34 %; 1/20 s: −28 %, −2.6 %,
+/// −2.0 %; 1/10 s: −2.2 %, −2.8 %, −1.7 %; 1/5 s, per sample: −15.5 % (the spline smooths the
+/// 2.5 Hz shake away). Gravity stays within 0.06° throughout; the biases are within 4 % wherever
+/// the scale is within 3 %.
 #[test]
 fn quickstart_orbit_initialises_from_noisy_visual_poses() {
     let noise = PoseNoise { position_m: 1e-3, rotation_rad: 0.05_f64.to_radians() };
@@ -239,14 +255,19 @@ fn quickstart_orbit_initialises_from_noisy_visual_poses() {
         rotation_sigma_rad: noise.rotation_rad,
         ..FitOptions::default()
     };
-    assert_quickstart_initialises(Some(noise), &options, NOISY_SCALE_TOLERANCE);
+    assert_quickstart_initialises(
+        Some(noise),
+        &options,
+        &ImuInitOptions { window_samples: NOISY_WINDOW_SAMPLES, ..ImuInitOptions::default() },
+        NOISY_SCALE_TOLERANCE,
+    );
 }
 
 #[test]
 fn smooth_slow_turn_is_reported_as_degenerate() {
     let mut scenario = quickstart();
     scenario.trajectory.handheld = None;
-    let run = run(&scenario, 2.0, None, &FitOptions::default());
+    let run = run(&scenario, 2.0, None, &FitOptions::default(), &ImuInitOptions::default());
     match run.result {
         Err(ImuInitError::DegenerateMotion { reason, conditioning }) => {
             eprintln!("degenerate ({reason}): {conditioning:?}");

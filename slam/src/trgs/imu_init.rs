@@ -32,6 +32,15 @@
 //!    returned when a bound of [`ImuInitOptions`] is exceeded, with the figures, so the caller
 //!    can wait for more excitation and retry (TRGS re-runs the initialisation periodically).
 //!
+//! 5. Integrated model ([`ImuInitOptions::window_samples`] > 1): summing the equations of n_w
+//!    consecutive samples, Y_w = Σ y_k, A_w = Σ a_k, B_w = Σ R_wi,k, gives
+//!    Y_w = s·A_w − n_w·g + B_w·b_a with noise σ_a·√n_w (world frame, rotation-invariant), a
+//!    rectangle-rule integral of the model: Δt·A_w ≈ Δv. It low-passes both sides, so the
+//!    spline's acceleration noise (pose jitter differentiated twice, which biases a
+//!    least-squares scale low: errors in the variables) averages out. Steps 2–4 run on the
+//!    window equations, the refinement with the closed-form Jacobians ∂/∂s = −A_w,
+//!    ∂/∂δ_g = n_w·∂g/∂δ_g, ∂/∂b_a = −B_w (over σ_a·√n_w).
+//!
 //! Applying the result ([`WorldAlignment`]): the new world w' has w'_from_w = (s·R_a, 0), R_a the
 //! smallest rotation taking the estimated gravity direction ĝ to (0, 0, −1), so that
 //! R_w'c = R_a·R_wc and p_w' = s·R_a·p_w (origin kept, yaw left as it was). The control points
@@ -71,6 +80,9 @@ pub struct ImuInitOptions {
     pub max_accel_bias_sigma_m_s2: f64,
     /// Degenerate when the condition number of the equilibrated refinement exceeds this.
     pub max_condition_number: f64,
+    /// Consecutive samples summed into one equation (1: every sample its own, the per-sample
+    /// model; more: the integrated model of the module documentation, step 5).
+    pub window_samples: usize,
 }
 
 impl Default for ImuInitOptions {
@@ -86,6 +98,7 @@ impl Default for ImuInitOptions {
             max_accel_bias_sigma_m_s2: 5e-3,
             // Beyond 1e4 the equilibrated columns are collinear to 1e-8 in squared terms.
             max_condition_number: 1e4,
+            window_samples: 1,
         }
     }
 }
@@ -128,7 +141,8 @@ pub struct ImuInitialisation {
     pub iterations: usize,
     /// RMS over samples of |ω_meas − R_ciᵀ·ω − b_g|, rad/s.
     pub gyro_rms_residual_rad_s: f64,
-    /// RMS over samples of the accelerometer residual norm, m/s².
+    /// RMS over samples of the accelerometer residual norm (over windows of their mean when
+    /// windows are summed), m/s².
     pub accel_rms_residual_m_s2: f64,
 }
 
@@ -220,8 +234,11 @@ impl WorldAlignment {
     }
 }
 
-/// What one sample contributes, read once from the spline.
+/// What one sample (or a window of summed samples) contributes, read once from the spline.
+#[derive(Clone, Copy)]
 struct SampleTerms {
+    /// Samples summed (1 for a sample).
+    count: f64,
     /// R_wi.
     world_from_imu: Matrix3<f64>,
     /// Spline acceleration a (world, visual units/s²).
@@ -243,6 +260,7 @@ fn sample_terms(spline: &UniformPoseSpline, sample: &ImuSample, extrinsics: &Imu
     let lever_acceleration = alpha.cross(&lever) + omega.cross(&omega.cross(&lever));
     let world_from_imu = r_wc * r_ci;
     Ok(SampleTerms {
+        count: 1.0,
         world_from_imu,
         acceleration: s.acceleration_in_world_m_s2,
         rotated_specific_force_m_s2: world_from_imu * sample.accel_m_s2 - r_wc * lever_acceleration,
@@ -291,7 +309,7 @@ fn solve_linear(terms: &[SampleTerms]) -> Result<LinearSolution, ImuInitError> {
     for t in terms {
         let mut a = SMatrix::<f64, 3, LINEAR_UNKNOWNS>::zeros();
         a.set_column(0, &t.acceleration);
-        a.fixed_view_mut::<3, 3>(0, 1).copy_from(&(-Matrix3::identity()));
+        a.fixed_view_mut::<3, 3>(0, 1).copy_from(&(-Matrix3::identity() * t.count));
         a.fixed_view_mut::<3, 3>(0, 4).copy_from(&t.world_from_imu);
         h += a.transpose() * a;
         b += a.transpose() * t.rotated_specific_force_m_s2;
@@ -352,6 +370,39 @@ fn refinement_normal(
         normal.accel_sum_squares_m2_s4 += (r.accel * noise.accel_sigma_m_s2).norm_squared();
     }
     Ok(normal)
+}
+
+/// Sums consecutive terms in windows of `size` (the last one may be shorter).
+fn windows(terms: &[SampleTerms], size: usize) -> Vec<SampleTerms> {
+    terms
+        .chunks(size.max(1))
+        .map(|chunk| SampleTerms {
+            count: chunk.iter().map(|t| t.count).sum(),
+            world_from_imu: chunk.iter().map(|t| t.world_from_imu).sum(),
+            acceleration: chunk.iter().map(|t| t.acceleration).sum(),
+            rotated_specific_force_m_s2: chunk.iter().map(|t| t.rotated_specific_force_m_s2).sum(),
+            gyro_difference_rad_s: chunk.iter().map(|t| t.gyro_difference_rad_s).sum(),
+        })
+        .collect()
+}
+
+/// Normal equations of the refinement on summed windows, in the world frame (step 5):
+/// r_w = (Y_w − s·A_w + n_w·g − B_w·b_a)/(σ_a·√n_w); Σ|r|² reports the window means n_w⁻¹·r_w·σ.
+fn window_normal(windows: &[SampleTerms], biases: &ImuBiases, state: &ImuState, noise: &ImuNoise) -> Normal {
+    let mut normal = Normal { h: SMatrix::zeros(), gradient: SVector::zeros(), accel_sum_squares_m2_s4: 0.0 };
+    let (g, g_jacobian) = (state.gravity.gravity_m_s2(), state.gravity.gravity_jacobian());
+    for w in windows {
+        let sigma = noise.accel_sigma_m_s2 * w.count.sqrt();
+        let r = (w.rotated_specific_force_m_s2 - w.acceleration * state.scale + g * w.count - w.world_from_imu * biases.accel_m_s2) / sigma;
+        let mut j = SMatrix::<f64, 3, REFINED_UNKNOWNS>::zeros();
+        j.set_column(0, &(-w.acceleration / sigma));
+        j.fixed_view_mut::<3, 2>(0, 1).copy_from(&(g_jacobian * (w.count / sigma)));
+        j.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-w.world_from_imu / sigma));
+        normal.h += j.transpose() * j;
+        normal.gradient += j.transpose() * r;
+        normal.accel_sum_squares_m2_s4 += (r * sigma / w.count).norm_squared();
+    }
+    normal
 }
 
 fn check_inputs(samples: &[ImuSample], extrinsics: &ImuExtrinsics, noise: &ImuNoise, options: &ImuInitOptions) -> Result<(), ImuInitError> {
@@ -424,14 +475,22 @@ pub fn initialise(
     let terms = samples.iter().map(|s| sample_terms(spline, s, extrinsics)).collect::<Result<Vec<_>, _>>()?;
     let n = terms.len() as f64;
     let gyro_bias_rad_s = terms.iter().map(|t| t.gyro_difference_rad_s).sum::<Vector3<f64>>() / n;
-    let linear = solve_linear(&terms)?;
+    let summed = if options.window_samples > 1 { windows(&terms, options.window_samples) } else { terms.clone() };
+    let linear = solve_linear(&summed)?;
     let start_direction =
         if linear.gravity_m_s2.norm() > 0.0 { linear.gravity_m_s2 } else { terms.iter().map(|t| -t.rotated_specific_force_m_s2).sum() };
     let gravity = GravityDirection::from_direction(&start_direction)
         .map_err(|e| ImuInitError::Invalid(format!("no gravity direction from the linear stage: {e}")))?;
     let mut state = ImuState { scale: linear.scale, gravity };
     let mut biases = ImuBiases { gyro_rad_s: gyro_bias_rad_s, accel_m_s2: linear.accel_bias_m_s2 };
-    let mut normal = refinement_normal(spline, samples, &biases, &state, extrinsics, noise)?;
+    let normal_at = |biases: &ImuBiases, state: &ImuState| {
+        if options.window_samples > 1 {
+            Ok(window_normal(&summed, biases, state, noise))
+        } else {
+            refinement_normal(spline, samples, biases, state, extrinsics, noise)
+        }
+    };
+    let mut normal = normal_at(&biases, &state)?;
     let mut iterations = 0;
     while iterations < options.max_iterations {
         let Some(step) = normal.h.cholesky().map(|c| -c.solve(&normal.gradient)) else { break };
@@ -439,7 +498,7 @@ pub fn initialise(
         state.gravity = state.gravity.perturbed(&[step[1], step[2]]);
         biases.accel_m_s2 += Vector3::new(step[3], step[4], step[5]);
         iterations += 1;
-        normal = refinement_normal(spline, samples, &biases, &state, extrinsics, noise)?;
+        normal = normal_at(&biases, &state)?;
         if step.amax() < options.step_tolerance {
             break;
         }
@@ -460,7 +519,7 @@ pub fn initialise(
         samples_used: samples.len(),
         iterations,
         gyro_rms_residual_rad_s: (gyro_sum_squares / n).sqrt(),
-        accel_rms_residual_m_s2: (normal.accel_sum_squares_m2_s4 / n).sqrt(),
+        accel_rms_residual_m_s2: (normal.accel_sum_squares_m2_s4 / summed.len() as f64).sqrt(),
     })
 }
 

@@ -273,3 +273,35 @@ fn bad_inputs_are_errors() {
     let zero_noise = ImuNoise { accel_sigma_m_s2: 0.0, ..noise() };
     assert!(matches!(initialise(&metric, &samples, &extrinsics(), &zero_noise, &options), Err(ImuInitError::Invalid(_))));
 }
+
+#[test]
+fn summed_windows_recover_exact_values_and_single_windows_match_the_imu_residuals() {
+    let mut rng = Lcg(46);
+    let metric = excited_spline(&mut rng);
+    let samples = imu_samples(&metric, &true_biases(), None);
+    let frame = VisualFrame::new();
+    let visual = frame.apply(&metric);
+    let options = ImuInitOptions { window_samples: 20, ..ImuInitOptions::default() };
+    let init = initialise(&visual, &samples, &extrinsics(), &noise(), &options).unwrap();
+    let scale_error = (init.scale * VISUAL_PER_METRE - 1.0).abs();
+    let gravity_error_rad = init.gravity.direction().angle(&frame.gravity_direction());
+    let accel_error = relative_error(&init.biases.accel_m_s2, &true_biases().accel_m_s2);
+    eprintln!(
+        "windows of 20: scale error {scale_error:.2e}, gravity {gravity_error_rad:.2e} rad, b_a {accel_error:.2e}, {:?}",
+        init.conditioning
+    );
+    assert!(scale_error < EXACT_TOLERANCE && gravity_error_rad < EXACT_TOLERANCE && accel_error < EXACT_TOLERANCE);
+    // With windows of one sample the closed form equals the normal equations built from
+    // `imu_residual` (the world-frame residual is R_wi times the IMU-frame one), away from the
+    // solution too.
+    let terms: Vec<SampleTerms> = samples.iter().map(|s| sample_terms(&visual, s, &extrinsics()).unwrap()).collect();
+    let state = ImuState { scale: 2.5, gravity: GravityDirection::from_direction(&Vector3::new(0.1, -0.2, -1.0)).unwrap() };
+    let biases = ImuBiases { gyro_rad_s: Vector3::zeros(), accel_m_s2: Vector3::new(0.3, 0.1, -0.2) };
+    let closed = window_normal(&windows(&terms, 1), &biases, &state, &noise());
+    let reference = refinement_normal(&visual, &samples, &biases, &state, &extrinsics(), &noise()).unwrap();
+    let h_error = (closed.h - reference.h).norm() / reference.h.norm();
+    let gradient_error = (closed.gradient - reference.gradient).norm() / reference.gradient.norm();
+    let cost_error = (closed.accel_sum_squares_m2_s4 / reference.accel_sum_squares_m2_s4 - 1.0).abs();
+    eprintln!("single windows vs imu_residual: H {h_error:.2e}, gradient {gradient_error:.2e}, cost {cost_error:.2e}");
+    assert!(h_error < EXACT_TOLERANCE && gradient_error < EXACT_TOLERANCE && cost_error < EXACT_TOLERANCE);
+}
