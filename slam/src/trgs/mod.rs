@@ -12,7 +12,9 @@
 //!   retried when the motion excites too little): [`imu_init`]. In brief, with R_wi = R_wc·R_ci,
 //!   the lever-arm acceleration l = ω̇ × r + ω × (ω × r) and the spline acceleration a:
 //!   b_g = mean(ω_meas − R_ciᵀ·ω); R_wi·a_meas − R_wc·l = s·a − g + R_wi·b_a solved linearly
-//!   for (s, g, b_a); then Gauss–Newton on (s, 2-dof gravity direction, b_a) with |g| = 9.80665.
+//!   for (s, g, b_a); then Gauss–Newton on (s, 2-dof gravity direction, b_a) with |g| = 9.80665,
+//!   per sample or on the equations summed over windows of samples (an integrated model that
+//!   averages out the acceleration noise of a spline fitted to jittery poses).
 //!
 //! Not yet here: tracking and mapping loops, keyframing, relocalisation, and the system's
 //! life cycle ([`crate::system`]).
