@@ -13,7 +13,8 @@
 //!   shutter, FPN and intensity splines) over any [`Rasterizer`];
 //! - [`system`]: the life cycle every system follows (`observe` each frame, then `finish`)
 //!   and the driver that feeds it a sequence;
-//! - one folder per system: [`pi_eat`] (PI-EAT-SLAM, thermal + depth).
+//! - one folder per system: [`pi_eat`] (PI-EAT-SLAM, thermal + depth) and [`trgs`]
+//!   (TRGS-SLAM, thermal + IMU; being built: its analytic IMU initialisation so far).
 
 // Small fixed-size matrix algebra (2×2, 3×3, 2×3) reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
