@@ -16,11 +16,16 @@
 //!   per sample or on the equations summed over windows of samples (an integrated model that
 //!   averages out the acceleration noise of a spline fitted to jittery poses).
 //!
+//! - the view-diversity opacity reset (§4: the second moment of each Gaussian's viewing
+//!   directions; ln κ > 8 resets its opacity): [`view_diversity`].
+//!
 //! Not yet here: tracking and mapping loops, keyframing, relocalisation, and the system's
 //! life cycle ([`crate::system`]).
 
 pub mod imu_init;
+pub mod view_diversity;
 
 pub use imu_init::{
     initialise, linear_solution, ImuInitConditioning, ImuInitError, ImuInitOptions, ImuInitialisation, LinearSolution, WorldAlignment,
 };
+pub use view_diversity::{ViewDiversity, ViewDiversityParams};
