@@ -88,15 +88,7 @@ fn fit(samples: &[StampedPose], knot_ns: i64) -> UniformPoseSpline {
 }
 
 fn imu_calibration(scenario: &Scenario) -> ImuCalibration {
-    let imu = &scenario.imu;
-    ImuCalibration {
-        accelerometer_noise_density: imu.accelerometer_noise_density,
-        accelerometer_random_walk: imu.accelerometer_random_walk,
-        gyroscope_noise_density: imu.gyroscope_noise_density,
-        gyroscope_random_walk: imu.gyroscope_random_walk,
-        update_rate: imu.rate_hz,
-        rostopic: layout::IMU0_TOPIC.into(),
-    }
+    scenario.imu.kalibr_calibration()
 }
 
 fn assert_samples_equal(file: &[ImuSample], library: &[ImuSample]) {

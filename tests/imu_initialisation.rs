@@ -13,7 +13,7 @@
 //!    the ~0.2 m/s² centripetal acceleration) is reported as degenerate, not as a wrong answer.
 
 use isotherm_sequence::seconds_to_ns as to_ns;
-use isotherm_sequence::{layout, ImuCalibration, ImuSample, Pose, StampedPose};
+use isotherm_sequence::{ImuSample, Pose, StampedPose};
 use isotherm_sim::imu::{simulate, ImuSimulation};
 use isotherm_sim::scenario::Scenario;
 use isotherm_sim::trajectory::Trajectory;
@@ -79,16 +79,7 @@ fn visual_poses(scenario: &Scenario, trajectory: &Trajectory, duration_s: f64, n
 }
 
 fn noise(scenario: &Scenario) -> ImuNoise {
-    let imu = &scenario.imu;
-    let calibration = ImuCalibration {
-        accelerometer_noise_density: imu.accelerometer_noise_density,
-        accelerometer_random_walk: imu.accelerometer_random_walk,
-        gyroscope_noise_density: imu.gyroscope_noise_density,
-        gyroscope_random_walk: imu.gyroscope_random_walk,
-        update_rate: imu.rate_hz,
-        rostopic: layout::IMU0_TOPIC.into(),
-    };
-    ImuNoise::from_calibration(&calibration, 1.0).unwrap()
+    ImuNoise::from_calibration(&scenario.imu.kalibr_calibration(), 1.0).unwrap()
 }
 
 /// Per-axis white noise of the visual poses (metric; scaled with the positions).

@@ -22,8 +22,8 @@ use isotherm_sequence::manifest::{Counts, Generator};
 use isotherm_sequence::seconds_to_ns;
 use isotherm_sequence::{atomic::StagingDir, DepthFrameRecord};
 use isotherm_sequence::{
-    image_io, records, Calibration, CameraCalibration, DepthCalibration, FrameRecord, GrayImageF32, GrayImageU16, ImuCalibration, Manifest,
-    Pose, StampedPose, ThermalCalibration,
+    image_io, records, Calibration, CameraCalibration, DepthCalibration, FrameRecord, GrayImageF32, GrayImageU16, Manifest, Pose,
+    StampedPose, ThermalCalibration,
 };
 use std::path::{Path, PathBuf};
 
@@ -356,14 +356,7 @@ fn write_metadata(
     let imu = &scenario.imu;
     let calibration = Calibration {
         cam0: camera,
-        imu0: imu.enabled.then(|| ImuCalibration {
-            accelerometer_noise_density: imu.accelerometer_noise_density,
-            accelerometer_random_walk: imu.accelerometer_random_walk,
-            gyroscope_noise_density: imu.gyroscope_noise_density,
-            gyroscope_random_walk: imu.gyroscope_random_walk,
-            update_rate: imu.rate_hz,
-            rostopic: IMU0_TOPIC.into(),
-        }),
+        imu0: imu.enabled.then(|| imu.kalibr_calibration()),
         depth0: (scenario.depth.enabled && scenario.camera.enabled).then(|| DepthCalibration {
             units_per_m: DEPTH_UNITS_PER_M,
             min_range_m: scenario.depth.min_range_m,

@@ -140,6 +140,18 @@ impl ImuConfig {
         Ok(())
     }
 
+    /// The Kalibr `imu0` entry of this IMU (`calibration.yaml`): its noise densities and rate.
+    pub fn kalibr_calibration(&self) -> isotherm_sequence::ImuCalibration {
+        isotherm_sequence::ImuCalibration {
+            accelerometer_noise_density: self.accelerometer_noise_density,
+            accelerometer_random_walk: self.accelerometer_random_walk,
+            gyroscope_noise_density: self.gyroscope_noise_density,
+            gyroscope_random_walk: self.gyroscope_random_walk,
+            update_rate: self.rate_hz,
+            rostopic: isotherm_sequence::layout::IMU0_TOPIC.into(),
+        }
+    }
+
     /// camera_from_imu as an isometry.
     pub fn camera_from_imu(&self) -> Pose {
         let r = Matrix3::from_fn(|i, j| self.camera_from_imu_rotation[i][j]);
