@@ -185,6 +185,7 @@ impl UndistortionMap {
     /// pixel's normalised coordinates are undistorted by `isotherm_sequence::lens::Radtan`.
     pub fn from_calibration(camera: &CameraCalibration) -> Self {
         let [fx, fy, cx, cy] = camera.intrinsics;
+        let raster = crate::frontend::undistort::intrinsics(camera);
         let lens = Radtan::from_coeffs(camera.distortion_coeffs);
         let [width, height] = camera.resolution;
         let positions = (0..width * height)
@@ -192,7 +193,7 @@ impl UndistortionMap {
                 let xd = ((i % width) as f64 - cx) / fx;
                 let yd = ((i / width) as f64 - cy) / fy;
                 let [x, y] = lens.undistort(xd, yd);
-                [fx * x + cx + 0.5, fy * y + cy + 0.5]
+                [raster.fx * x + raster.cx, raster.fy * y + raster.cy]
             })
             .collect();
         Self { raw_width: width, raw_height: height, raster_width: width, raster_height: height, positions }

@@ -103,23 +103,36 @@ pub struct LastKeyframe<'a> {
     pub median_depth_m: f64,
 }
 
+/// A tracked frame the keyframe rule decides on.
+#[derive(Debug, Clone, Copy)]
+pub struct Candidate<'a> {
+    /// Its frame index.
+    pub frame_index: usize,
+    /// Its tracked pose.
+    pub camera_from_world: &'a Pose,
+    /// Ids of the Gaussians its render touches, sorted.
+    pub visible: &'a [u64],
+    /// Keyframes in the covisibility window.
+    pub window_len: usize,
+}
+
+impl Candidate<'_> {
+    /// Whether `interval` frames have passed since the last keyframe.
+    fn interval_passed(&self, params: &KeyframeParams, last: &LastKeyframe) -> bool {
+        self.frame_index >= last.frame_index + params.interval
+    }
+}
+
 /// MonoGS's keyframe decision for a tracked frame.
-pub fn is_keyframe(
-    params: &KeyframeParams,
-    frame_index: usize,
-    camera_from_world: &Pose,
-    visible: &[u64],
-    last: &LastKeyframe,
-    window_len: usize,
-) -> bool {
-    if frame_index < last.frame_index + params.interval {
+pub fn is_keyframe(params: &KeyframeParams, frame: &Candidate, last: &LastKeyframe) -> bool {
+    if !frame.interval_passed(params, last) {
         return false;
     }
-    let ratio = iou(visible, last.visible);
-    if window_len < params.window {
+    let ratio = iou(frame.visible, last.visible);
+    if frame.window_len < params.window {
         return ratio < params.overlap;
     }
-    let dist = relative_translation_m(camera_from_world, last.camera_from_world);
+    let dist = relative_translation_m(frame.camera_from_world, last.camera_from_world);
     dist > params.translation * last.median_depth_m || (ratio < params.overlap && dist > params.min_translation * last.median_depth_m)
 }
 
@@ -134,18 +147,8 @@ pub fn unmapped_fraction(depth_m: &[f32], opacity: &[f32], mapped_opacity: f64) 
 
 /// The whole rule: MonoGS's decision ([`is_keyframe`]) or, once `interval` frames have
 /// passed, a view whose `unmapped_fraction` exceeds `max_unmapped_fraction`.
-pub fn should_insert(
-    params: &KeyframeParams,
-    frame_index: usize,
-    camera_from_world: &Pose,
-    visible: &[u64],
-    last: &LastKeyframe,
-    window_len: usize,
-    unmapped_fraction: f64,
-) -> bool {
-    let due = frame_index >= last.frame_index + params.interval;
-    is_keyframe(params, frame_index, camera_from_world, visible, last, window_len)
-        || (due && unmapped_fraction > params.max_unmapped_fraction)
+pub fn should_insert(params: &KeyframeParams, frame: &Candidate, last: &LastKeyframe, unmapped_fraction: f64) -> bool {
+    is_keyframe(params, frame, last) || (frame.interval_passed(params, last) && unmapped_fraction > params.max_unmapped_fraction)
 }
 
 /// The window after inserting a keyframe with `new_visible`: indices (into `visible`) kept.
@@ -175,15 +178,15 @@ mod tests {
         let last = LastKeyframe { frame_index: 10, camera_from_world: &origin, visible: &a, median_depth_m: 2.0 };
         let moved = |x: f64| Pose::from_parts(Translation3::new(x, 0.0, 0.0), UnitQuaternion::identity());
         // Too soon, whatever happens.
-        assert!(!is_keyframe(&p, 12, &moved(1.0), &b, &last, 8));
+        assert!(!is_keyframe(&p, &Candidate { frame_index: 12, camera_from_world: &moved(1.0), visible: &b, window_len: 8 }, &last));
         // 0.08·2 m = 0.16 m: 0.17 m with full overlap is a keyframe, 0.15 m is not.
-        assert!(is_keyframe(&p, 15, &moved(0.17), &a, &last, 8));
-        assert!(!is_keyframe(&p, 15, &moved(0.15), &a, &last, 8));
+        assert!(is_keyframe(&p, &Candidate { frame_index: 15, camera_from_world: &moved(0.17), visible: &a, window_len: 8 }, &last));
+        assert!(!is_keyframe(&p, &Candidate { frame_index: 15, camera_from_world: &moved(0.15), visible: &a, window_len: 8 }, &last));
         // Low overlap needs 0.05·2 = 0.1 m.
-        assert!(is_keyframe(&p, 15, &moved(0.11), &b, &last, 8));
-        assert!(!is_keyframe(&p, 15, &moved(0.09), &b, &last, 8));
+        assert!(is_keyframe(&p, &Candidate { frame_index: 15, camera_from_world: &moved(0.11), visible: &b, window_len: 8 }, &last));
+        assert!(!is_keyframe(&p, &Candidate { frame_index: 15, camera_from_world: &moved(0.09), visible: &b, window_len: 8 }, &last));
         // Window not full: overlap alone.
-        assert!(is_keyframe(&p, 15, &moved(0.0), &b, &last, 3));
+        assert!(is_keyframe(&p, &Candidate { frame_index: 15, camera_from_world: &moved(0.0), visible: &b, window_len: 3 }, &last));
         // Window: the disjoint keyframe goes, then the oldest beyond 8 − 1.
         let far: Vec<u64> = (500..600).collect();
         let lists: Vec<&[u64]> = vec![&far, &a, &a, &a, &a, &a, &a, &a, &a];

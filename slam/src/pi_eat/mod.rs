@@ -35,7 +35,7 @@ use crate::raster::Rasterizer;
 use crate::system::{self, Frame, FrameRender, SlamOutput, System};
 use crate::{GaussianMap, Result, SlamError};
 use isotherm_sequence::{Calibration, Pose, Radiometry, Sequence, StampedPose};
-use keyframes::{should_insert, unmapped_fraction, update_window, LastKeyframe};
+use keyframes::{should_insert, unmapped_fraction, update_window, Candidate, LastKeyframe};
 use mapper::Mapper;
 use relocalisation::{track_frame, Starts};
 use std::sync::Arc;
@@ -119,7 +119,7 @@ impl PiEatSlam {
     }
 
     /// §IV.A: undistortion and preprocessing.
-    fn observation(&mut self, frame: &Frame) -> Result<Observation> {
+    fn observation(&mut self, frame: &mut Frame) -> Result<Observation> {
         let start = Instant::now();
         let (w, h) = (self.view.intrinsics.width, self.view.intrinsics.height);
         let raw = &frame.raw;
@@ -134,8 +134,8 @@ impl PiEatSlam {
                 frame.record.index, raw.width, raw.height
             )));
         }
-        let depth_m = match &frame.depth_m {
-            Some(d) => self.undistorter.nearest(&Image { width: d.width, height: d.height, data: d.data.clone() }).data,
+        let depth_m = match frame.depth_m.take() {
+            Some(d) => self.undistorter.nearest(&Image { width: d.width, height: d.height, data: d.data }).data,
             None => vec![f32::NAN; w * h],
         };
         let undistorted = Instant::now();
@@ -180,7 +180,8 @@ impl PiEatSlam {
             median_depth_m: last.median_depth_m,
         };
         let unmapped = unmapped_fraction(&obs.tracking.depth_m, &render.opacity, self.config.mapping.new_opacity_threshold);
-        should_insert(&self.config.keyframes, frame_index, camera_from_world, &visible, &last, self.window.len(), unmapped)
+        let candidate = Candidate { frame_index, camera_from_world, visible: &visible, window_len: self.window.len() };
+        should_insert(&self.config.keyframes, &candidate, &last, unmapped)
     }
 
     /// §IV.E: densifies the map from a new keyframe, updates the window, prunes, and starts
@@ -260,8 +261,8 @@ impl System for PiEatSlam {
         true
     }
 
-    fn observe(&mut self, frame: Frame<'_>) -> Result<()> {
-        let obs = self.observation(&frame)?;
+    fn observe(&mut self, mut frame: Frame<'_>) -> Result<()> {
+        let obs = self.observation(&mut frame)?;
         let mut log = FrameLog::new(frame.record, self.snapshot.map.len());
         let pose = self.track(&obs, &mut log);
         let start = Instant::now();
