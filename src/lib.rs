@@ -12,3 +12,4 @@ pub mod harness;
 pub mod image_ops;
 pub mod scoring;
 pub mod slam_cli;
+pub mod trgs_cli;

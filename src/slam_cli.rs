@@ -1,4 +1,4 @@
-//! `isotherm slam`: runs PI-EAT-SLAM on a sequence folder or a ROS 2 bag and writes its outputs atomically
+//! `isotherm slam`: runs PI-EAT-SLAM (or TRGS-SLAM: [`crate::trgs_cli`]) on a sequence folder or a ROS 2 bag and writes its outputs atomically
 //! (a staging folder renamed into place when complete):
 //!
 //! - `trajectory.tum`: world_from_camera at every tracked frame (NUC freezes skipped);
@@ -33,6 +33,27 @@ pub struct SlamOptions {
     pub calibration: Option<PathBuf>,
     /// Topics of a bag input.
     pub topics: BagTopics,
+    /// The system.
+    pub system: SystemChoice,
+}
+
+/// What `isotherm slam` prints at the end of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Frames processed.
+    pub frames: usize,
+    /// Keyframes.
+    pub keyframes: usize,
+    /// Frames flagged lost.
+    pub lost: usize,
+    /// Gaussians in the final map.
+    pub gaussians: usize,
+    /// Frames per second.
+    pub fps: f64,
+    /// Median / mean tracking time per frame, ms.
+    pub tracking_ms: f64,
+    /// Mapping time, ms (per frame alongside for PI-EAT, per keyframe for TRGS).
+    pub mapping_ms: f64,
 }
 
 /// Opens the input: a sequence folder, or a ROS 2 bag (folder with `metadata.yaml`, or an
@@ -58,12 +79,24 @@ pub fn open_input(path: &Path, options: &SlamOptions) -> Result<Sequence> {
     Ok(Sequence::open_bag(path, &calibration, &options.topics)?)
 }
 
-/// Loads the configuration: the file (if any), then the `--set` overrides.
-pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
+/// Which built-in system `isotherm slam` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum SystemChoice {
+    /// PI-EAT-SLAM: thermal + depth.
+    #[default]
+    PiEat,
+    /// TRGS-SLAM: thermal raw counts + IMU.
+    Trgs,
+}
+
+/// The configuration text: the file (if any), then the `--set` overrides, as one TOML text
+/// with the path that names it in errors; `check` validates the file alone first (so its
+/// errors carry the file's own line numbers).
+pub fn config_text(options: &SlamOptions, check: impl Fn(&Path, &str) -> std::result::Result<(), String>) -> Result<(PathBuf, String)> {
     let (path, mut table) = match &options.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| HarnessError::io(p, e))?;
-            PiEatConfig::from_toml(p, &text).map_err(|e| HarnessError::Other(e.to_string()))?;
+            check(p, &text).map_err(HarnessError::Other)?;
             (p.clone(), text.parse::<toml::Table>().map_err(|e| HarnessError::Other(format!("{}: {e}", p.display())))?)
         }
         None => (PathBuf::from("--set"), toml::Table::new()),
@@ -78,6 +111,12 @@ pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
         crate::harness::sweep::set_dotted(&mut table, key.trim(), value).map_err(|m| HarnessError::Other(format!("--set {key}: {m}")))?;
     }
     let text = toml::to_string(&table).map_err(|e| HarnessError::Other(e.to_string()))?;
+    Ok((path, text))
+}
+
+/// Loads the configuration: the file (if any), then the `--set` overrides.
+pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
+    let (path, text) = config_text(options, |p, t| PiEatConfig::from_toml(p, t).map(|_| ()).map_err(|e| e.to_string()))?;
     PiEatConfig::from_toml(&path, &text)
         .map_err(|e| HarnessError::Other(if options.set.is_empty() { e.to_string() } else { format!("{e} (with --set overrides)") }))
 }
@@ -135,8 +174,11 @@ pub fn write_outputs(dir: &Path, output: &PiEatOutput, config: &PiEatConfig) -> 
     Ok(())
 }
 
-/// Runs the system and writes its outputs; returns the run.
-pub fn run(sequence_dir: &Path, out: &Path, options: &SlamOptions, progress: impl FnMut(usize, usize)) -> Result<PiEatOutput> {
+/// Runs the chosen system and writes its outputs; returns what to print.
+pub fn run(sequence_dir: &Path, out: &Path, options: &SlamOptions, progress: impl FnMut(usize, usize)) -> Result<RunSummary> {
+    if options.system == SystemChoice::Trgs {
+        return crate::trgs_cli::run(sequence_dir, out, options, progress);
+    }
     let config = load_config(options)?;
     let sequence = open_input(sequence_dir, options)?;
     let staging = StagingDir::create(out, options.force)?;
@@ -146,7 +188,16 @@ pub fn run(sequence_dir: &Path, out: &Path, options: &SlamOptions, progress: imp
     if let Some(path) = &options.trajectory {
         write_tum(path, &output.common.trajectory)?;
     }
-    Ok(output)
+    let t = &output.timing;
+    Ok(RunSummary {
+        frames: t.frames,
+        keyframes: output.common.keyframes.len(),
+        lost: output.frames.iter().filter(|f| f.lost).count(),
+        gaussians: output.common.map.len(),
+        fps: t.fps,
+        tracking_ms: t.tracking_ms,
+        mapping_ms: t.mapping_ms,
+    })
 }
 
 /// A column of [`pi_eat::Timing`].
@@ -155,6 +206,9 @@ type Field<'a> = &'a dyn Fn(&pi_eat::Timing) -> f64;
 /// `isotherm bench-slam`: runs the system `runs` times and prints a Markdown table of the
 /// per-component milliseconds per frame (median over runs) and FPS, with every run's figure.
 pub fn bench(sequence_dir: &Path, options: &SlamOptions, runs: usize) -> Result<String> {
+    if options.system == SystemChoice::Trgs {
+        return crate::trgs_cli::bench(sequence_dir, options, runs);
+    }
     let config = load_config(options)?;
     let sequence = open_input(sequence_dir, options)?;
     let mut timings = Vec::new();

@@ -147,7 +147,8 @@ impl SweepCommand {
 /// Ablation table: every scenario under the full system and each ablation switch (K seeds each).
 #[derive(clap::Args)]
 pub struct AblationCommand {
-    /// Scenario files or folders of them (each with `[slam] system = "pi-eat"`).
+    /// Scenario files or folders of them (each with `[slam] system = "pi-eat"` or `"trgs"`;
+    /// `--system trgs` takes TRGS-SLAM's switches, the default PI-EAT-SLAM's).
     #[arg(required = true)]
     paths: Vec<PathBuf>,
     /// A variant instead of the built-in switches, `NAME:KEY=VALUE[;KEY=VALUE...]`
@@ -160,14 +161,16 @@ pub struct AblationCommand {
 
 impl AblationCommand {
     pub fn run(self) -> Result<()> {
+        let system = self.common.system.clone();
         anyhow::ensure!(
-            self.common.system.is_none(),
-            "--system does not go with ablation: variants override the built-in system's configuration"
+            matches!(system.as_deref(), None | Some("pi-eat") | Some("trgs")),
+            "ablation --system takes a built-in system whose switches to use (pi-eat or trgs): variants override the scenario's built-in system"
         );
-        let options = self.common.options()?;
+        let common = RunArgs { system: None, ..self.common };
+        let options = common.options()?;
         let scenarios = load_scenarios(&self.paths)?;
         let variants = if self.variants.is_empty() {
-            ablation::default_variants()
+            ablation::default_variants(system.as_deref().unwrap_or("pi-eat"))
         } else {
             let parsed = self.variants.iter().map(|v| ablation::parse_variant(v)).collect::<Result<Vec<_>, _>>()?;
             std::iter::once(ablation::full_variant()).chain(parsed).collect()

@@ -2,7 +2,7 @@
 
 use super::progress;
 use anyhow::Result;
-use isotherm::slam_cli::{self, SlamOptions};
+use isotherm::slam_cli::{self, SlamOptions, SystemChoice};
 use isotherm_sequence::bag_reader::BagTopics;
 use isotherm_sequence::layout::{CAM0_TOPIC, DEPTH0_TOPIC, IMU0_TOPIC};
 use std::path::PathBuf;
@@ -15,7 +15,11 @@ pub struct SlamArgs {
     /// Output folder (appears only when complete).
     #[arg(long)]
     out: PathBuf,
-    /// Configuration TOML (every key optional; see `isotherm_slam::pi_eat::PiEatConfig`).
+    /// The system: pi-eat (thermal + depth) or trgs (thermal + IMU).
+    #[arg(long, value_enum, default_value = "pi-eat")]
+    system: SystemChoice,
+    /// Configuration TOML (every key optional; see `isotherm_slam::pi_eat::PiEatConfig` or
+    /// `isotherm_slam::trgs::TrgsConfig`).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Override a configuration key: KEY=VALUE (TOML value), repeatable.
@@ -51,22 +55,22 @@ impl SlamArgs {
             trajectory: self.trajectory,
             calibration: self.calibration,
             topics,
+            system: self.system,
         };
         let bar = progress::bar("{bar:40} {pos}/{len} frames {elapsed} eta {eta}");
-        let output = slam_cli::run(&self.sequence, &self.out, &options, progress::callback(&bar))?;
+        let s = slam_cli::run(&self.sequence, &self.out, &options, progress::callback(&bar))?;
         bar.finish_and_clear();
-        let t = &output.timing;
-        let lost = output.frames.iter().filter(|f| f.lost).count();
+        let mapping = if self.system == SystemChoice::Trgs { "ms per keyframe" } else { "ms/frame alongside" };
         println!(
-            "{}: {} frames, {} keyframes, {} lost, {} Gaussians, {:.2} FPS (tracking {:.1} ms/frame, mapping {:.1} ms/frame alongside)",
+            "{}: {} frames, {} keyframes, {} lost, {} Gaussians, {:.2} FPS (tracking {:.1} ms/frame, mapping {:.1} {mapping})",
             self.out.display(),
-            t.frames,
-            output.common.keyframes.len(),
-            lost,
-            output.common.map.len(),
-            t.fps,
-            t.tracking_ms,
-            t.mapping_ms
+            s.frames,
+            s.keyframes,
+            s.lost,
+            s.gaussians,
+            s.fps,
+            s.tracking_ms,
+            s.mapping_ms
         );
         Ok(())
     }
@@ -80,6 +84,9 @@ pub struct BenchSlamArgs {
     /// Runs (median reported).
     #[arg(long, default_value_t = 3)]
     runs: usize,
+    /// The system.
+    #[arg(long, value_enum, default_value = "pi-eat")]
+    system: SystemChoice,
     /// Configuration overrides KEY=VALUE.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
@@ -88,7 +95,7 @@ pub struct BenchSlamArgs {
 impl BenchSlamArgs {
     pub fn run(self) -> Result<()> {
         anyhow::ensure!(self.runs >= 1, "--runs must be at least 1");
-        let options = SlamOptions { set: self.set, ..Default::default() };
+        let options = SlamOptions { set: self.set, system: self.system, ..Default::default() };
         print!("{}", slam_cli::bench(&self.sequence, &options, self.runs)?);
         Ok(())
     }

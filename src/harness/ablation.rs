@@ -35,14 +35,13 @@ pub fn full_variant() -> Variant {
     Variant { name: "full".into(), label: "full".into(), set: Vec::new() }
 }
 
-/// The full system followed by PI-EAT-SLAM's switches.
-pub fn default_variants() -> Vec<Variant> {
+/// The full system followed by the switches of a built-in system (`"trgs"`: TRGS-SLAM's,
+/// anything else PI-EAT-SLAM's).
+pub fn default_variants(system: &str) -> Vec<Variant> {
     let full = full_variant();
-    let switches = isotherm_slam::pi_eat::ABLATION_SWITCHES.iter().map(|s| Variant {
-        name: s.name.into(),
-        label: s.label.into(),
-        set: vec![s.set.into()],
-    });
+    let list: &[isotherm_slam::pi_eat::AblationSwitch] =
+        if system == "trgs" { &isotherm_slam::trgs::ABLATION_SWITCHES } else { &isotherm_slam::pi_eat::ABLATION_SWITCHES };
+    let switches = list.iter().map(|s| Variant { name: s.name.into(), label: s.label.into(), set: vec![s.set.into()] });
     std::iter::once(full).chain(switches).collect()
 }
 

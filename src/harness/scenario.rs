@@ -66,11 +66,11 @@ fn isotherm_binary() -> PathBuf {
 /// The command template of a built-in system.
 fn builtin_command(loaded: &LoadedScenario, table: &SlamTable) -> Result<String> {
     let system = table.system.as_deref().unwrap_or_default();
-    if system != "pi-eat" {
-        return Err(located(loaded, "slam.system", format!("unknown system {system:?} (known: \"pi-eat\")")));
+    if system != "pi-eat" && system != "trgs" {
+        return Err(located(loaded, "slam.system", format!("unknown system {system:?} (known: \"pi-eat\", \"trgs\")")));
     }
     let mut command = format!(
-        "{} slam {{sequence}} --out {{output_dir}} --trajectory {{trajectory}} --force",
+        "{} slam {{sequence}} --system {system} --out {{output_dir}} --trajectory {{trajectory}} --force",
         super::system::shell_quote(&isotherm_binary().to_string_lossy())
     );
     if let Some(config) = &table.config {

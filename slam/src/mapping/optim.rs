@@ -46,7 +46,7 @@ impl Default for AdamConfig {
     }
 }
 
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 struct Moments {
     m: Vec<f64>,
     v: Vec<f64>,
@@ -68,7 +68,7 @@ impl Moments {
 }
 
 /// Adam over a Gaussian map.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct MapAdam {
     /// Rates.
     pub rates: LearningRates,
@@ -112,6 +112,20 @@ impl MapAdam {
                     }
                 }
                 *buffer = kept;
+            }
+        }
+    }
+
+    /// Zeroes the moments of the Gaussians at `indices` (TRGS's opacity reset clears their
+    /// optimiser state); the step count is kept.
+    pub fn zero_moments(&mut self, indices: &[usize]) {
+        for (moments, width) in self.moments.iter_mut().zip([3usize, 3, 4, 1, 1]) {
+            for buffer in [&mut moments.m, &mut moments.v] {
+                for &i in indices {
+                    if let Some(chunk) = buffer.get_mut(i * width..(i + 1) * width) {
+                        chunk.iter_mut().for_each(|x| *x = 0.0);
+                    }
+                }
             }
         }
     }
@@ -160,7 +174,7 @@ impl MapAdam {
 }
 
 /// Adam over a few scalars, each with its own rate.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct ScalarAdam {
     /// Hyper-parameters.
     pub config: AdamConfig,

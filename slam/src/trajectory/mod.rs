@@ -33,7 +33,7 @@ pub mod imu;
 pub mod se3;
 pub mod so3;
 #[cfg(test)]
-mod test_support;
+pub(crate) mod test_support;
 
 pub use bspline::{ControlPoint, SplineEvaluation, SplineJacobians, SplineSample, UniformPoseSpline};
 pub use fit::{extend_with_predictions, fit_spline, refine_control_points, FitOptions, FitReport, SplineFit};

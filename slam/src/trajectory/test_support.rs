@@ -70,3 +70,29 @@ pub fn assert_relative<T: Entries + std::fmt::Debug>(computed: &T, expected: &T,
     let scale = norm(expected.entries()).max(norm(computed.entries())).max(1e-3);
     assert!(error <= tolerance * scale, "{what}: relative error {:.3e}\n computed {computed:?}\n expected {expected:?}", error / scale);
 }
+
+/// A distortion-free camera with the given intrinsics and resolution (FLIR-ADK-like timing).
+pub fn calibration_with_intrinsics(intrinsics: [f64; 4], resolution: [usize; 2]) -> isotherm_sequence::CameraCalibration {
+    isotherm_sequence::CameraCalibration {
+        camera_model: "pinhole".into(),
+        intrinsics,
+        distortion_model: "radtan".into(),
+        distortion_coeffs: [0.0; 4],
+        resolution,
+        t_cam_imu: [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]],
+        timeshift_cam_imu: 0.0,
+        rostopic: "/cam0/image_raw".into(),
+        thermal: isotherm_sequence::ThermalCalibration {
+            tau_s: 0.008,
+            line_time_s: 27.8e-6,
+            pixel_time_s: 0.0,
+            frame_rate_hz: 30.0,
+            adc_bits: 14,
+            counts_per_radiance: 1.0,
+            counts_offset: 0.0,
+            radiometry: isotherm_sequence::Radiometry { r: 1.0, b: 1.0, f: 1.0, o: 0.0 },
+            netd_k: 0.05,
+            band_um: [8.0, 14.0],
+        },
+    }
+}

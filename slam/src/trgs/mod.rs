@@ -1,31 +1,613 @@
-//! TRGS-SLAM, the thermal-inertial system (being built): Carmichael et al., "TRGS-SLAM"
-//! (2026), a 3D Gaussian splatting SLAM on raw microbolometer images with a continuous-time
-//! trajectory and an IMU.
+//! TRGS-SLAM, the thermal-inertial system: Carmichael et al., "TRGS-SLAM" (2026), a 3D
+//! Gaussian splatting SLAM on raw microbolometer images with a continuous-time trajectory and
+//! an IMU (`isotherm slam --system trgs`, `[slam] system = "trgs"`).
 //!
-//! What exists, and where:
-//! - the continuous-time trajectory (cubic B-spline of `world_from_camera`, its fit to poses and
-//!   extension by prediction) and the two-stage IMU loss: [`crate::trajectory`];
-//! - the microbolometer-aware render (τ blur, rolling shutter, FPN and intensity splines):
-//!   [`crate::microbolometer`];
-//! - the analytic IMU initialisation (§4: gravity direction, scale, gyroscope and accelerometer
-//!   biases from the visual spline and the IMU samples, with a degeneracy test so that it can be
-//!   retried when the motion excites too little): [`imu_init`]. In brief, with R_wi = R_wc·R_ci,
-//!   the lever-arm acceleration l = ω̇ × r + ω × (ω × r) and the spline acceleration a:
-//!   b_g = mean(ω_meas − R_ciᵀ·ω); R_wi·a_meas − R_wc·l = s·a − g + R_wi·b_a solved linearly
-//!   for (s, g, b_a); then Gauss–Newton on (s, 2-dof gravity direction, b_a) with |g| = 9.80665,
-//!   per sample or on the equations summed over windows of samples (an integrated model that
-//!   averages out the acceleration noise of a spline fitted to jittery poses).
+//! # The algorithm, stage by stage (and where each lives)
+//! - **Input** ([`input`]): raw counts block-averaged by the downsample factor and scaled to
+//!   [0, 1]; the image stays in the raw (distorted) grid. NUC-frozen frames are skipped by
+//!   the driver ([`crate::system::run`]).
+//! - **Initialisation**: the first frame's pose is the identity, control points start there,
+//!   FPN and intensity splines at zero; a plane of Gaussians one unit ahead ([`map`]) is fitted
+//!   to the first image for `mapping.init_iterations` with trajectory and FPN frozen.
+//! - **Tracking** ([`tracking`]): the spline is extended to the new frame's readout (by
+//!   duplication during the first keyframes, then by fitting the new control points to
+//!   [`prediction`]s); the frame's control points are fitted with the map, FPN and biases
+//!   frozen; blur and rolling shutter are modelled ([`crate::microbolometer`], L rasters)
+//!   after `warmup.motion_model` keyframes, before that one sharp raster at mid-readout.
+//! - **Keyframes** ([`keyframe_decision`]): translation since the last keyframe above
+//!   0.07 × median depth, or above 0.02 × median depth with an IoU of visible Gaussians below
+//!   0.90.
+//! - **Mapping** ([`mapping`]) on each keyframe, after back-projecting new Gaussians where the
+//!   map is open; refinement, view-diversity reset ([`view_diversity`]).
+//! - **Two-stage IMU loss** ([`imu_terms`]) and the **analytic IMU initialisation**
+//!   ([`imu_init`], applied by [`imu_stage`]) at `imu.init_time_s`, updated every
+//!   `imu.update_period_s`; the scale and gravity alignment are applied to map and trajectory.
+//! - **Drift correction** ([`relocalisation`]).
 //!
-//! - the view-diversity opacity reset (§4: the second moment of each Gaussian's viewing
-//!   directions; ln κ > 8 resets its opacity): [`view_diversity`].
-//!
-//! Not yet here: tracking and mapping loops, keyframing, relocalisation, and the system's
-//! life cycle ([`crate::system`]).
+//! Deviations from the official code, each for the 2-core CPU budget, are listed in
+//! [`config`].
 
+pub mod config;
 pub mod imu_init;
+mod imu_stage;
+pub mod imu_terms;
+pub mod input;
+pub mod map;
+mod mapping;
+pub mod outputs;
+pub mod prediction;
+pub mod relocalisation;
+pub mod tracking;
 pub mod view_diversity;
 
+pub use config::{Ablation, TrgsConfig, ABLATION_SWITCHES};
 pub use imu_init::{
     initialise, linear_solution, ImuInitConditioning, ImuInitError, ImuInitOptions, ImuInitialisation, LinearSolution, WorldAlignment,
 };
+pub use outputs::{ImuEstimates, TrgsFrameLog, TrgsOutput, TrgsTiming};
 pub use view_diversity::{ViewDiversity, ViewDiversityParams};
+
+use crate::frontend::imgproc::Image;
+use crate::frontend::undistort::Undistorter;
+use crate::mapping::optim::ScalarAdam;
+use crate::microbolometer::{
+    raster_poses, render, FrameInput, MicrobolometerParams, OffsetParams, PixelWeights, SensorOffsets, UndistortionMap,
+};
+use crate::raster::camera::Intrinsics;
+use crate::system::{Frame, FrameRender, SlamOutput, System};
+use crate::trajectory::{ImuBiases, ImuExtrinsics, ImuNoise, ImuState, UniformPoseSpline};
+use crate::{Result, SlamError};
+use input::{CountScaling, WorkingCamera};
+use isotherm_sequence::{Calibration, ImuSample, Sequence, StampedPose};
+use map::{RefineReport, TrgsMap};
+use outputs::median;
+use std::time::Instant;
+use tracking::{invalid, TrackingInput};
+
+/// A keyframe: its observation and what the keyframe rule compares.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Keyframe {
+    /// Frame index.
+    pub frame_index: usize,
+    /// Mid-readout time, ns.
+    pub timestamp_ns: i64,
+    /// First pixel's readout, ns.
+    pub first_row_ns: i64,
+    /// Observed image (scaled counts, raw working grid).
+    pub observed: Vec<f32>,
+    /// Sorted ids of the Gaussians visible when it was selected.
+    pub visible_ids: Vec<u64>,
+}
+
+/// What the sharp render at a frame tells the keyframe rule and the back-projection.
+#[derive(Debug, Clone)]
+struct KeyframeView {
+    /// Sorted ids of the visible Gaussians.
+    ids: Vec<u64>,
+    /// Rendered opacity (raster grid).
+    opacity: Vec<f32>,
+    /// Median rendered depth where the opacity exceeds ½ (0: none).
+    median_depth: f64,
+}
+
+/// TRGS-SLAM.
+pub struct TrgsSlam {
+    config: TrgsConfig,
+    camera: WorkingCamera,
+    intrinsics: Intrinsics,
+    undistorter: Undistorter,
+    sharp_weights: PixelWeights,
+    motion_weights: Option<PixelWeights>,
+    motion_active: bool,
+    scaling: Option<CountScaling>,
+    frame_period_ns: i64,
+    spline: Option<UniformPoseSpline>,
+    spline_adam: ScalarAdam,
+    gauge_control_points: usize,
+    map: TrgsMap,
+    offsets: SensorOffsets<f32>,
+    offsets_adam: ScalarAdam,
+    keyframes: Vec<Keyframe>,
+    imu: Vec<ImuSample>,
+    noise: Option<ImuNoise>,
+    extrinsics: ImuExtrinsics,
+    imu_state: ImuState,
+    biases: ImuBiases,
+    bias_adam: ScalarAdam,
+    imu_initialised: bool,
+    last_imu_update_ns: i64,
+    estimates: ImuEstimates,
+    relocalising: bool,
+    mapping_steps: usize,
+    refinements: Vec<RefineReport>,
+    view_diversity: ViewDiversityParams,
+    tracked: Vec<StampedPose>,
+    frame_times: Vec<(usize, i64, i64)>,
+    logs: Vec<TrgsFrameLog>,
+    render_ms: Vec<f64>,
+    init_ms: f64,
+    imu_init_ms: f64,
+    started: Instant,
+}
+
+fn microbolometer_params(config: &TrgsConfig, camera: &WorkingCamera, tau_s: f64, num_rasters: usize) -> MicrobolometerParams {
+    MicrobolometerParams {
+        tau_s: config.renderer.tau_s.unwrap_or(tau_s),
+        integration_window_s: config.renderer.integration_window_s,
+        num_rasters,
+        line_time_ns: camera.line_time_ns,
+        pixel_time_ns: camera.pixel_time_ns,
+    }
+}
+
+impl TrgsSlam {
+    /// A system for a sequence's calibration.
+    pub fn new(calibration: &Calibration, config: &TrgsConfig) -> Result<Self> {
+        config.validate().map_err(SlamError::Invalid)?;
+        let camera = WorkingCamera::new(&calibration.cam0, config.input.downsample_factor)?;
+        let intrinsics = crate::frontend::undistort::intrinsics(&camera.calibration);
+        let undistortion = UndistortionMap::from_calibration(&camera.calibration);
+        let tau_s = calibration.cam0.thermal.tau_s;
+        let sharp = PixelWeights::new(&microbolometer_params(config, &camera, tau_s, 1), &undistortion).map_err(invalid)?;
+        let motion = match config.ablation.motion_model && config.renderer.num_rasters > 1 {
+            true => Some(
+                PixelWeights::new(&microbolometer_params(config, &camera, tau_s, config.renderer.num_rasters), &undistortion)
+                    .map_err(invalid)?,
+            ),
+            false => None,
+        };
+        let rate = calibration.cam0.thermal.frame_rate_hz;
+        if !(rate > 0.0 && rate.is_finite()) {
+            return Err(SlamError::Invalid(format!("calibration: frame_rate_hz must be > 0, found {rate}")));
+        }
+        let noise =
+            calibration.imu0.as_ref().map(|imu| ImuNoise::from_calibration(imu, config.imu.noise_factor)).transpose().map_err(invalid)?;
+        let [w, h] = camera.size();
+        let offsets = SensorOffsets::new(&offset_params(config), w * h, 0).map_err(invalid)?;
+        Ok(Self {
+            config: config.clone(),
+            undistorter: Undistorter::new(&camera.calibration),
+            camera,
+            intrinsics,
+            sharp_weights: sharp,
+            motion_weights: motion,
+            motion_active: false,
+            scaling: None,
+            frame_period_ns: (1e9 / rate).round() as i64,
+            spline: None,
+            spline_adam: ScalarAdam::default(),
+            gauge_control_points: 0,
+            map: TrgsMap::new(&config.mapping),
+            offsets,
+            offsets_adam: ScalarAdam::default(),
+            keyframes: Vec::new(),
+            imu: Vec::new(),
+            noise,
+            extrinsics: ImuExtrinsics::from_calibration(&calibration.cam0),
+            imu_state: ImuState { scale: 1.0, gravity: crate::trajectory::GravityDirection::down() },
+            biases: ImuBiases::default(),
+            bias_adam: ScalarAdam::default(),
+            imu_initialised: false,
+            last_imu_update_ns: 0,
+            estimates: ImuEstimates { total_scale: 1.0, ..Default::default() },
+            relocalising: false,
+            mapping_steps: 0,
+            refinements: Vec::new(),
+            view_diversity: ViewDiversityParams { log_condition_threshold: 8.0, reset_opacity: 0.5 * config.mapping.prune_opacity },
+            tracked: Vec::new(),
+            frame_times: Vec::new(),
+            logs: Vec::new(),
+            render_ms: Vec::new(),
+            init_ms: 0.0,
+            imu_init_ms: 0.0,
+            started: Instant::now(),
+        })
+    }
+
+    fn weights(&self) -> &PixelWeights {
+        match (&self.motion_weights, self.motion_active) {
+            (Some(w), true) => w,
+            _ => &self.sharp_weights,
+        }
+    }
+
+    fn knot_ns(&self) -> i64 {
+        (self.frame_period_ns / 2).max(1)
+    }
+
+    /// Scaled observation of a frame's raw counts.
+    fn observation(&mut self, frame: &Frame) -> Vec<f32> {
+        let counts = input::downsample(&frame.raw, self.camera.factor);
+        let i = &self.config.input;
+        let scaling = *self.scaling.get_or_insert_with(|| match (i.threshold_min_counts, i.threshold_max_counts) {
+            (Some(min_counts), Some(max_counts)) => CountScaling { min_counts, max_counts },
+            _ => CountScaling::from_percentiles(&counts, i.low_percentile, i.high_percentile, i.range_margin),
+        });
+        scaling.apply(&counts)
+    }
+
+    /// The first frame: spline, map plane, its fit, keyframe 0.
+    fn initialise(&mut self, frame: &Frame, observed: Vec<f32>) -> Result<()> {
+        let start = Instant::now();
+        let knot = self.knot_ns();
+        let first_row = frame.record.first_row_ns;
+        let spline_start = first_row - 3 * knot;
+        let end = first_row + isotherm_sequence::seconds_to_ns(self.sharp_weights.schedule.readout_duration_s) + knot;
+        let spline = UniformPoseSpline::constant(spline_start, knot, end, &isotherm_sequence::Pose::identity()).map_err(invalid)?;
+        self.gauge_control_points = spline.control_points().len();
+        self.spline = Some(spline);
+        self.offsets = SensorOffsets::new(&offset_params(&self.config), observed.len(), spline_start).map_err(invalid)?;
+        let undistorted = self.undistorted(&observed);
+        self.map.initialise(self.config.mapping.init_gaussians, &self.intrinsics, &undistorted, self.config.seed);
+        self.keyframes.push(Keyframe {
+            frame_index: frame.record.index,
+            timestamp_ns: frame.record.timestamp_ns,
+            first_row_ns: first_row,
+            observed,
+            visible_ids: Vec::new(),
+        });
+        let (spline_keep, offsets_keep) = (self.spline.clone(), self.offsets.clone());
+        self.map_targets(&[mapping::Target { keyframe: 0, weight: 1.0, in_window: true }], self.config.mapping.init_iterations)?;
+        // Trajectory and FPN are frozen during the map initialisation.
+        self.spline = spline_keep;
+        self.offsets = offsets_keep;
+        self.spline_adam = ScalarAdam::default();
+        self.offsets_adam = ScalarAdam::default();
+        let visible = self.sharp_render(frame.record.first_row_ns)?.ids;
+        self.keyframes[0].visible_ids = visible;
+        self.last_imu_update_ns = frame.record.timestamp_ns;
+        self.init_ms = start.elapsed().as_secs_f64() * 1e3;
+        Ok(())
+    }
+
+    fn undistorted(&self, observed: &[f32]) -> Vec<f32> {
+        let [w, h] = self.camera.size();
+        self.undistorter.bilinear(&Image { width: w, height: h, data: observed.to_vec() }).data
+    }
+
+    /// Sorted visible ids, opacity and median depth of the sharp raster at mid-readout.
+    fn sharp_render(&self, first_row_ns: i64) -> Result<KeyframeView> {
+        let spline = self.spline.as_ref().ok_or_else(|| SlamError::Invalid("no trajectory yet".into()))?;
+        let poses = raster_poses(spline, &self.sharp_weights.schedule, first_row_ns).map_err(invalid)?;
+        let frame =
+            FrameInput::<f32> { intrinsics: self.intrinsics, poses: &poses.camera_from_world, timestamp_ns: first_row_ns, offsets: None };
+        let out = render(&self.config.backend, &self.map.map, &self.sharp_weights, &frame).map_err(invalid)?;
+        let r = &out.rasters[0];
+        let mut depths: Vec<f64> = r.depth.iter().zip(&r.opacity).filter(|(_, &a)| a > 0.5).map(|(&d, &a)| (d / a) as f64).collect();
+        depths.sort_unstable_by(f64::total_cmp);
+        let median_depth = depths.get(depths.len() / 2).copied().unwrap_or(0.0);
+        Ok(KeyframeView { ids: self.map.ids_of(&r.state.visible), opacity: r.opacity.clone(), median_depth })
+    }
+
+    /// Extends the spline to cover the frame's rasters.
+    fn extend(&mut self, first_row_ns: i64, timestamp_ns: i64) -> Result<()> {
+        let end = first_row_ns + isotherm_sequence::seconds_to_ns(self.weights().schedule.readout_duration_s) + self.knot_ns();
+        let predicting = self.keyframes.len() >= self.config.warmup.predict_poses && self.tracked.len() >= 2;
+        let step_ns = (self.knot_ns() / 4).max(1);
+        let spline = self.spline.as_mut().ok_or_else(|| SlamError::Invalid("no trajectory yet".into()))?;
+        if end <= spline.end_ns() {
+            return Ok(());
+        }
+        if !predicting {
+            spline.extend_to(end).map_err(invalid)?;
+            return Ok(());
+        }
+        let (before, from) = (self.tracked[self.tracked.len() - 2], self.tracked[self.tracked.len() - 1]);
+        let use_gyro = self.noise.is_some() && (self.imu_initialised || self.config.ablation.gyro_before_init);
+        let input = prediction::PredictionInput {
+            samples: &self.imu,
+            use_gyro,
+            gravity_m_s2: self.imu_initialised.then(|| self.imu_state.gravity.gravity_m_s2()),
+            biases: self.biases,
+            extrinsics: &self.extrinsics,
+        };
+        // Predict two knots past the needed end, so that every new control point is pinned by
+        // predictions (the last one of a spline ending at `end` would carry only B = 1/6).
+        let horizon = end.max(timestamp_ns) + 2 * spline.knot_interval_ns();
+        let predictions = prediction::predict(spline, &before, &from, horizon, step_ns, &input);
+        // New control point k sits at the prediction of its time t₀ + (k − 1)·knot (as the
+        // initial guess of `trajectory::fit_spline`). A least-squares fit of only the new points
+        // to predictions that the fixed points already shape was measured to diverge (it pulls
+        // the last point, weighted 1/6, far off to absorb the mismatch), so the points are placed.
+        let old = spline.control_points().len();
+        spline.extend_to(horizon - spline.knot_interval_ns()).map_err(invalid)?;
+        let (start, knot) = (spline.start_ns(), spline.knot_interval_ns());
+        for (k, cp) in spline.control_points_mut().iter_mut().enumerate().skip(old) {
+            let t = start + (k as i64 - 1) * knot;
+            let nearest = predictions.partition_point(|p| p.timestamp_ns < t).min(predictions.len() - 1);
+            *cp = crate::trajectory::ControlPoint::from_pose(&predictions[nearest].pose);
+        }
+        Ok(())
+    }
+
+    fn track_frame(&mut self, frame: &Frame, observed: &[f32]) -> Result<TrgsFrameLog> {
+        let start = Instant::now();
+        let record = frame.record;
+        self.extend(record.first_row_ns, record.timestamp_ns)?;
+        let spline = self.spline.as_ref().ok_or_else(|| SlamError::Invalid("no trajectory yet".into()))?;
+        let first_free = spline.evaluate_with_jacobians(record.timestamp_ns, 0.0).map_err(invalid)?.jacobians.first_control_point;
+        let from = self.tracked.last().map_or(record.timestamp_ns, |p| p.timestamp_ns);
+        let imu = self.imu_context(
+            from,
+            record.first_row_ns + isotherm_sequence::seconds_to_ns(self.weights().schedule.readout_duration_s),
+            self.config.tracking.gyro_weight,
+            self.config.mapping.accel_weight,
+        );
+        let input = TrackingInput {
+            backend: self.config.backend,
+            map: &self.map.map,
+            weights: self.weights(),
+            intrinsics: self.intrinsics,
+            offsets: Some(&self.offsets),
+            observed,
+            first_row_ns: record.first_row_ns,
+            imu,
+        };
+        let render_start = Instant::now();
+        let _probe = render(
+            &input.backend,
+            input.map,
+            input.weights,
+            &FrameInput {
+                intrinsics: input.intrinsics,
+                poses: &raster_poses(spline, &input.weights.schedule, record.first_row_ns).map_err(invalid)?.camera_from_world,
+                timestamp_ns: record.first_row_ns,
+                offsets: input.offsets,
+            },
+        )
+        .map_err(invalid)?;
+        let render_ms = render_start.elapsed().as_secs_f64() * 1e3;
+        let mut spline = spline.clone();
+        let report = tracking::track(&mut spline, first_free, &input, &self.config.tracking)?;
+        self.render_ms.push(render_ms);
+        self.spline = Some(spline);
+        let pose = self.spline.as_ref().map(|s| s.pose(record.timestamp_ns)).transpose().map_err(invalid)?.unwrap_or_default();
+        self.tracked.push(StampedPose { timestamp_ns: record.timestamp_ns, pose });
+        Ok(TrgsFrameLog {
+            frame: record.index,
+            timestamp_ns: record.timestamp_ns,
+            iterations: report.iterations,
+            converged: report.converged,
+            residual: report.mean_abs_residual,
+            covered: report.covered_fraction,
+            lost: report.mean_abs_residual > self.config.tracking.lost_residual,
+            motion_model: self.motion_active,
+            imu_initialised: self.imu_initialised,
+            tracking_ms: start.elapsed().as_secs_f64() * 1e3,
+            ..Default::default()
+        })
+    }
+
+    /// The keyframe rule; returns the visible ids, opacity and median depth when it fires.
+    fn keyframe_decision(&self, first_row_ns: i64, timestamp_ns: i64) -> Result<Option<KeyframeView>> {
+        let view = self.sharp_render(first_row_ns)?;
+        let median_depth = view.median_depth;
+        let (Some(spline), Some(last)) = (&self.spline, self.keyframes.last()) else { return Ok(None) };
+        if !(median_depth > 0.0) {
+            return Ok(None);
+        }
+        let here = spline.pose(timestamp_ns).map_err(invalid)?.translation.vector;
+        let there = spline.pose(last.timestamp_ns).map_err(invalid)?.translation.vector;
+        let ratio = (here - there).norm() / median_depth;
+        let k = &self.config.keyframes;
+        let fire = ratio > k.translation_max || (ratio >= k.translation_min && map::iou(&view.ids, &last.visible_ids) < k.iou_threshold);
+        Ok(fire.then_some(view))
+    }
+
+    fn insert_keyframe(&mut self, frame: &Frame, observed: Vec<f32>, view: KeyframeView, log: &mut TrgsFrameLog) -> Result<()> {
+        let start = Instant::now();
+        let KeyframeView { ids, opacity, median_depth } = view;
+        let record = frame.record;
+        let reloc_on = self.config.ablation.drift_correction && self.keyframes.len() >= self.config.warmup.relocalisation;
+        let snapshot = reloc_on.then(|| self.snapshot());
+        let pose = self.spline.as_ref().map(|s| s.pose(record.timestamp_ns)).transpose().map_err(invalid)?.unwrap_or_default();
+        let undistorted = self.undistorted(&observed);
+        let count = self.keyframes.len() as u64;
+        self.map.back_project(&opacity, &undistorted, median_depth, &self.intrinsics, &pose, &self.config.mapping, self.config.seed, count);
+        self.keyframes.push(Keyframe {
+            frame_index: record.index,
+            timestamp_ns: record.timestamp_ns,
+            first_row_ns: record.first_row_ns,
+            observed,
+            visible_ids: ids,
+        });
+        if self.config.ablation.motion_model && self.keyframes.len() >= self.config.warmup.motion_model && self.motion_weights.is_some() {
+            self.motion_active = true;
+        }
+        let targets = self.targets();
+        self.map_targets(&targets, self.config.mapping.iterations_per_keyframe)?;
+        log.keyframe = true;
+        if let Some(snapshot) = snapshot {
+            let score = self.keyframe_ssim(self.keyframes.len() - 1)?;
+            if score < self.config.mapping.relocalisation_ssim {
+                self.restore(snapshot);
+                self.keyframes.pop();
+                self.relocalising = true;
+                log.relocalised = true;
+            } else {
+                self.relocalising = false;
+            }
+        }
+        log.mapping_ms = start.elapsed().as_secs_f64() * 1e3;
+        Ok(())
+    }
+
+    fn snapshot(&self) -> relocalisation::MappingSnapshot {
+        relocalisation::MappingSnapshot {
+            map: self.map.clone(),
+            spline: self
+                .spline
+                .clone()
+                .unwrap_or_else(|| UniformPoseSpline::constant(0, 1, 1, &isotherm_sequence::Pose::identity()).expect("a constant spline")),
+            spline_adam: self.spline_adam.clone(),
+            offsets: self.offsets.clone(),
+            offsets_adam: self.offsets_adam.clone(),
+            biases: self.biases,
+            bias_adam: self.bias_adam.clone(),
+            mapping_steps: self.mapping_steps,
+        }
+    }
+
+    fn restore(&mut self, s: relocalisation::MappingSnapshot) {
+        self.map = s.map;
+        self.spline = Some(s.spline);
+        self.spline_adam = s.spline_adam;
+        self.offsets = s.offsets;
+        self.offsets_adam = s.offsets_adam;
+        self.biases = s.biases;
+        self.bias_adam = s.bias_adam;
+        self.mapping_steps = s.mapping_steps;
+    }
+
+    /// SSIM of a keyframe's FPN-free observation against the clean render.
+    fn keyframe_ssim(&self, k: usize) -> Result<f64> {
+        let kf = &self.keyframes[k];
+        let spline = self.spline.as_ref().ok_or_else(|| SlamError::Invalid("no trajectory yet".into()))?;
+        let poses = raster_poses(spline, &self.weights().schedule, kf.first_row_ns).map_err(invalid)?;
+        let frame = FrameInput {
+            intrinsics: self.intrinsics,
+            poses: &poses.camera_from_world,
+            timestamp_ns: kf.first_row_ns,
+            offsets: Some(&self.offsets),
+        };
+        let out = render(&self.config.backend, &self.map.map, self.weights(), &frame).map_err(invalid)?;
+        let offsets: Vec<f32> = out.image.iter().zip(&out.clean).map(|(i, c)| i - c).collect();
+        let fpn_free: Vec<f32> = kf.observed.iter().zip(&offsets).map(|(y, o)| y - o).collect();
+        Ok(relocalisation::ssim(&fpn_free, &out.clean, self.camera.size()[0]))
+    }
+
+    /// A snapshot of the mapping state, for the drift-correction test.
+    pub fn mapping_snapshot(&self) -> relocalisation::MappingSnapshot {
+        self.snapshot()
+    }
+
+    /// Restores a snapshot (what drift correction does).
+    pub fn restore_snapshot(&mut self, snapshot: relocalisation::MappingSnapshot) {
+        self.restore(snapshot)
+    }
+
+    /// Maps the newest keyframe again for `iterations` (for tests of drift correction).
+    pub fn map_newest(&mut self, iterations: usize) -> Result<f64> {
+        let targets = self.targets();
+        self.map_targets(&targets, iterations)
+    }
+}
+
+fn offset_params(config: &TrgsConfig) -> OffsetParams {
+    OffsetParams {
+        pixelwise_knot_interval_s: config.renderer.fpn_knot_s,
+        scalar_knot_interval_s: config.renderer.intensity_knot_s,
+        ..Default::default()
+    }
+}
+
+impl System for TrgsSlam {
+    type Output = TrgsOutput;
+
+    fn needs_depth(&self) -> bool {
+        false
+    }
+
+    fn observe(&mut self, frame: Frame<'_>) -> Result<()> {
+        self.imu.extend_from_slice(frame.imu);
+        let observed = self.observation(&frame);
+        let record = frame.record;
+        self.frame_times.push((record.index, record.timestamp_ns, record.first_row_ns));
+        if let Some(s) = self.spline.as_mut() {
+            s.extend_to(record.first_row_ns).map_err(invalid)?;
+        }
+        self.offsets.extend_to(record.first_row_ns + self.frame_period_ns);
+        if self.spline.is_none() {
+            self.initialise(&frame, observed)?;
+            self.tracked.push(StampedPose { timestamp_ns: record.timestamp_ns, pose: isotherm_sequence::Pose::identity() });
+            self.logs.push(TrgsFrameLog {
+                frame: record.index,
+                timestamp_ns: record.timestamp_ns,
+                keyframe: true,
+                gaussians: self.map.len(),
+                ..Default::default()
+            });
+            return Ok(());
+        }
+        let mut log = self.track_frame(&frame, &observed)?;
+        if let Some(decision) = self.keyframe_decision(record.first_row_ns, record.timestamp_ns)? {
+            self.insert_keyframe(&frame, observed, decision, &mut log)?;
+        }
+        self.imu_step(record.timestamp_ns)?;
+        log.imu_initialised = self.imu_initialised;
+        log.gaussians = self.map.len();
+        self.logs.push(log);
+        Ok(())
+    }
+
+    fn finish(self) -> Result<TrgsOutput> {
+        self.outputs()
+    }
+}
+
+impl TrgsSlam {
+    fn outputs(self) -> Result<TrgsOutput> {
+        let spline = self.spline.as_ref().ok_or_else(|| SlamError::Invalid("no frame was observed".into()))?;
+        let trajectory: Vec<StampedPose> = self
+            .frame_times
+            .iter()
+            .filter_map(|&(_, t, _)| spline.pose(t).ok().map(|pose| StampedPose { timestamp_ns: t, pose }))
+            .collect();
+        let keyframes = self
+            .keyframes
+            .iter()
+            .filter_map(|k| spline.pose(k.timestamp_ns).ok().map(|pose| StampedPose { timestamp_ns: k.timestamp_ns, pose }))
+            .collect();
+        let mut renders = Vec::new();
+        let every = self.config.output.render_every;
+        if every > 0 {
+            for &(index, _, first_row) in self.frame_times.iter().filter(|(i, _, _)| i % every == 0) {
+                let Ok(poses) = raster_poses(spline, &self.sharp_weights.schedule, first_row) else { continue };
+                let frame = FrameInput::<f32> {
+                    intrinsics: self.intrinsics,
+                    poses: &poses.camera_from_world,
+                    timestamp_ns: first_row,
+                    offsets: None,
+                };
+                let out = render(&self.config.backend, &self.map.map, &self.sharp_weights, &frame).map_err(invalid)?;
+                let [w, h] = self.camera.size();
+                renders.push(FrameRender { frame_index: index, image: Image { width: w, height: h, data: out.clean } });
+            }
+        }
+        let last = self.frame_times.last().map_or(0, |f| f.2);
+        let fpn_values = self.offsets.fpn.eval(last.clamp(self.offsets.fpn.start_ns, self.offsets.fpn.end_ns())).map_err(invalid)?;
+        let [w, h] = self.camera.size();
+        let tracking: Vec<f64> = self.logs.iter().skip(1).map(|l| l.tracking_ms).collect();
+        let mapping: Vec<f64> = self.logs.iter().filter(|l| l.keyframe && l.mapping_ms > 0.0).map(|l| l.mapping_ms).collect();
+        let total_s = self.started.elapsed().as_secs_f64();
+        let timing = TrgsTiming {
+            frames: self.logs.len(),
+            keyframes: self.keyframes.len(),
+            init_ms: self.init_ms,
+            tracking_ms: median(&tracking),
+            tracking_iterations: self.logs.iter().skip(1).map(|l| l.iterations as f64).sum::<f64>() / tracking.len().max(1) as f64,
+            render_ms: median(&self.render_ms),
+            mapping_ms_per_keyframe: median(&mapping),
+            imu_init_ms: self.imu_init_ms,
+            total_s,
+            fps: self.logs.len() as f64 / total_s.max(1e-9),
+            peak_memory_mib: crate::system::peak_memory_mib(),
+        };
+        let mut imu = self.estimates.clone();
+        imu.gyro_bias_rad_s = self.biases.gyro_rad_s.into();
+        imu.accel_bias_m_s2 = self.biases.accel_m_s2.into();
+        Ok(TrgsOutput {
+            common: SlamOutput { trajectory, keyframes, map: self.map.map.clone(), renders },
+            frames: self.logs,
+            timing,
+            imu,
+            fpn: Image { width: w, height: h, data: fpn_values },
+        })
+    }
+}
+
+/// Runs TRGS-SLAM over a sequence.
+pub fn run(sequence: &Sequence, config: &TrgsConfig, progress: impl FnMut(usize, usize)) -> Result<TrgsOutput> {
+    let system = TrgsSlam::new(&sequence.calibration, config)?;
+    crate::system::run(sequence, system, config.max_frames, progress)
+}

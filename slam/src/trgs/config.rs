@@ -1,0 +1,455 @@
+//! TRGS-SLAM's configuration (`isotherm slam --system trgs --config FILE`, `[slam] set = [...]`
+//! in a scenario): one struct per stage with the official defaults (umautobots/trgs_slam), the
+//! ablation switches of the paper, and range checks that name the key a bad value breaks.
+//!
+//! # Changes from the official defaults, and why
+//! - `mapping.iterations_per_keyframe` renders **one** keyframe per iteration (the official
+//!   code renders the whole window and the random past keyframes in every one of its 80
+//!   iterations). On 2 CPU cores a 160×128 five-raster render with its backward pass takes
+//!   ≈ 54 ms (`BENCHMARKS.md`), so the official schedule would cost ≈ 43 s per keyframe.
+//!   With one keyframe per iteration, 200 iterations (not 80) were needed on the quickstart
+//!   office orbit: at 80 tracking was lost after 25 frames, at 200 none of 90 frames was
+//!   (Sim(3) ATE 3.6 cm over a 1.37 m path, 160×128).
+//! - Tracking is Gauss–Newton on a rigid correction of the frame's control points (≤ 20
+//!   iterations, same convergence thresholds) instead of ≤ 100 Adam steps on them; see
+//!   [`super::tracking`].
+//! - The spline is extended by placing each new control point at the prediction of its time
+//!   instead of a least-squares fit of the new points (which diverged; see `extend`).
+//! - Before IMU initialisation the rotation of the prediction integrates the gyroscope
+//!   (rotation needs neither scale nor gravity); the official code predicts constant velocity
+//!   and lets the gyroscope loss pull the rotation during tracking.
+
+use crate::raster::Backend;
+use crate::{Result, SlamError};
+use serde::{Deserialize, Serialize};
+
+/// The paper's ablation switches (all on = the full system).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Ablation {
+    /// Gyroscope loss (and gyro-integrated prediction) before IMU initialisation.
+    pub gyro_before_init: bool,
+    /// Blur and rolling-shutter modelling (off: one sharp raster at mid-readout).
+    pub motion_model: bool,
+    /// The pixel-wise FPN spline (the scalar intensity spline stays).
+    pub pixel_fpn: bool,
+    /// The heavier weight of the random past keyframes in mapping.
+    pub keyframe_weighting: bool,
+    /// The view-diversity opacity reset.
+    pub opacity_reset: bool,
+    /// Drift correction (relocalisation after a failed mapping).
+    pub drift_correction: bool,
+}
+
+impl Default for Ablation {
+    fn default() -> Self {
+        Self {
+            gyro_before_init: true,
+            motion_model: true,
+            pixel_fpn: true,
+            keyframe_weighting: true,
+            opacity_reset: true,
+            drift_correction: true,
+        }
+    }
+}
+
+pub use crate::pi_eat::AblationSwitch;
+
+/// The ablation switches of the paper (each turns one part off).
+pub const ABLATION_SWITCHES: [AblationSwitch; 6] = [
+    AblationSwitch { name: "no-gyro-before-init", label: "w/o gyroscope before IMU init", set: "ablation.gyro_before_init=false" },
+    AblationSwitch { name: "no-motion-model", label: "w/o blur / rolling shutter", set: "ablation.motion_model=false" },
+    AblationSwitch { name: "no-pixel-fpn", label: "w/o pixel-wise FPN", set: "ablation.pixel_fpn=false" },
+    AblationSwitch { name: "no-keyframe-weighting", label: "w/o keyframe weighting", set: "ablation.keyframe_weighting=false" },
+    AblationSwitch { name: "no-opacity-reset", label: "w/o opacity reset", set: "ablation.opacity_reset=false" },
+    AblationSwitch { name: "no-drift-correction", label: "w/o drift correction", set: "ablation.drift_correction=false" },
+];
+
+/// Input conditioning (§5 of the paper, the official loader).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InputParams {
+    /// Block-averaging factor (TRGS: 4 at 640×512); width and height must be divisible by it.
+    pub downsample_factor: usize,
+    /// Lower percentile of the counts mapped to 0 (from the first live frame).
+    pub low_percentile: f64,
+    /// Upper percentile mapped to 1.
+    pub high_percentile: f64,
+    /// Fixed lower threshold, counts (with `threshold_max_counts`, replaces the percentiles).
+    pub threshold_min_counts: Option<f64>,
+    /// Fixed upper threshold, counts.
+    pub threshold_max_counts: Option<f64>,
+    /// Widen the percentile range by this fraction on each side (scene temperatures drift).
+    pub range_margin: f64,
+}
+
+impl Default for InputParams {
+    fn default() -> Self {
+        Self {
+            downsample_factor: 4,
+            low_percentile: 0.5,
+            high_percentile: 99.5,
+            threshold_min_counts: None,
+            threshold_max_counts: None,
+            range_margin: 0.1,
+        }
+    }
+}
+
+/// The renderer (§2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RendererParams {
+    /// Rasters per frame once motion artefacts are modelled.
+    pub num_rasters: usize,
+    /// Integration interval, s.
+    pub integration_window_s: f64,
+    /// τ override, s (default: the calibration's).
+    pub tau_s: Option<f64>,
+    /// Pixel-wise FPN knot interval, s.
+    pub fpn_knot_s: f64,
+    /// Scalar intensity knot interval, s.
+    pub intensity_knot_s: f64,
+    /// Adam rate of the FPN control points.
+    pub fpn_lr: f64,
+    /// Adam rate of the intensity control points.
+    pub intensity_lr: f64,
+}
+
+impl Default for RendererParams {
+    fn default() -> Self {
+        Self {
+            num_rasters: 5,
+            integration_window_s: 36e-3,
+            tau_s: None,
+            fpn_knot_s: 30.0,
+            intensity_knot_s: 5.0,
+            fpn_lr: 1e-4,
+            intensity_lr: 1e-4,
+        }
+    }
+}
+
+/// Tracking (§3).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackingParams {
+    /// Most Gauss–Newton iterations.
+    pub max_iterations: usize,
+    /// Converged when the position moved less than this (map units).
+    pub convergence_position: f64,
+    /// … and the rotation less than this, rad.
+    pub convergence_rotation_rad: f64,
+    /// Huber threshold of the photometric residual (intensities in [0, 1]).
+    pub huber: f64,
+    /// Weight of the gyroscope residuals (mean of squared normalised residuals).
+    pub gyro_weight: f64,
+    /// Lost when the mean absolute residual after tracking exceeds this.
+    pub lost_residual: f64,
+    /// Levenberg–Marquardt damping relative to the diagonal.
+    pub damping: f64,
+}
+
+impl Default for TrackingParams {
+    fn default() -> Self {
+        Self {
+            max_iterations: 20,
+            convergence_position: 1e-4,
+            convergence_rotation_rad: 1e-4,
+            huber: 0.02,
+            gyro_weight: 1e-2,
+            lost_residual: 0.15,
+            damping: 1e-3,
+        }
+    }
+}
+
+/// Keyframe selection (the official `KeyframeConfig`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct KeyframeParams {
+    /// A keyframe when the translation since the last one exceeds this × median depth.
+    pub translation_max: f64,
+    /// Never a keyframe below this × median depth.
+    pub translation_min: f64,
+    /// Between the two: a keyframe when the IoU of the visible Gaussians drops below this.
+    pub iou_threshold: f64,
+    /// Keyframes in the mapping window.
+    pub window: usize,
+}
+
+impl Default for KeyframeParams {
+    fn default() -> Self {
+        Self { translation_max: 0.07, translation_min: 0.02, iou_threshold: 0.90, window: 6 }
+    }
+}
+
+/// Mapping (§3) and the Gaussians' learning rates (the official `GaussianConfig`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MappingParams {
+    /// Gaussians of the initial plane.
+    pub init_gaussians: usize,
+    /// Iterations fitting the initial plane.
+    pub init_iterations: usize,
+    /// Iterations per new keyframe (one keyframe rendered per iteration).
+    pub iterations_per_keyframe: usize,
+    /// Random past keyframes joining the window.
+    pub random_past: usize,
+    /// Their loss weight relative to the window's (normalised to a mean of 1).
+    pub past_weight: f64,
+    /// Factor on the window's control-point step.
+    pub window_gradient_factor: f64,
+    /// Back-project where the rendered opacity is below this.
+    pub back_project_alpha: f64,
+    /// At most this many new Gaussians per keyframe (× the fraction of such pixels).
+    pub max_new_gaussians: usize,
+    /// No new Gaussians when fewer than this fraction of pixels need them.
+    pub skip_new_fraction: f64,
+    /// Prune Gaussians below this opacity (at every refinement).
+    pub prune_opacity: f64,
+    /// Split Gaussians whose mean image-plane gradient exceeds this.
+    pub grow_grad2d: f64,
+    /// Mapping steps between refinements (prune, split, opacity reset).
+    pub refine_every: usize,
+    /// Adam rates: means, log-scales, rotations, opacity logits, intensities.
+    pub means_lr: f64,
+    /// See `means_lr`.
+    pub scales_lr: f64,
+    /// See `means_lr`.
+    pub rotations_lr: f64,
+    /// See `means_lr`.
+    pub opacities_lr: f64,
+    /// See `means_lr`.
+    pub intensities_lr: f64,
+    /// Control-point Adam rate of positions (map units).
+    pub position_lr: f64,
+    /// Control-point Adam rate of rotations, rad.
+    pub rotation_lr: f64,
+    /// IMU bias Adam rate.
+    pub bias_lr: f64,
+    /// Weight of the gyroscope loss in mapping.
+    pub gyro_weight: f64,
+    /// Weight of the accelerometer loss (after IMU initialisation).
+    pub accel_weight: f64,
+    /// Relocalisation when the SSIM of the new keyframe after mapping is below this.
+    pub relocalisation_ssim: f64,
+    /// IMU loss weights are multiplied by this while relocalising.
+    pub relocalisation_imu_factor: f64,
+}
+
+impl Default for MappingParams {
+    fn default() -> Self {
+        Self {
+            init_gaussians: 10_000,
+            init_iterations: 1000,
+            iterations_per_keyframe: 200,
+            random_past: 4,
+            past_weight: 6.0,
+            window_gradient_factor: 10.0,
+            back_project_alpha: 0.95,
+            max_new_gaussians: 5000,
+            skip_new_fraction: 0.02,
+            prune_opacity: 0.01,
+            grow_grad2d: 4e-4,
+            refine_every: 2000,
+            means_lr: 1.6e-3,
+            scales_lr: 5e-3,
+            rotations_lr: 1e-3,
+            opacities_lr: 5e-2,
+            intensities_lr: 2.5e-3,
+            position_lr: 1e-3,
+            rotation_lr: 1e-4,
+            bias_lr: 1e-3,
+            gyro_weight: 1e-2,
+            accel_weight: 1e-4,
+            relocalisation_ssim: 0.92,
+            relocalisation_imu_factor: 0.1,
+        }
+    }
+}
+
+/// IMU initialisation (§4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImuParams {
+    /// Initialise this long after the first frame, s.
+    pub init_time_s: f64,
+    /// Re-estimate every this many seconds afterwards.
+    pub update_period_s: f64,
+    /// Mapping iterations after the initialisation (second stage).
+    pub second_stage_iterations: usize,
+    /// The calibration's noise densities are multiplied by this in the loss.
+    pub noise_factor: f64,
+    /// IMU samples summed per equation of the initialisation (see `ImuInitOptions`).
+    pub window_samples: usize,
+}
+
+impl Default for ImuParams {
+    fn default() -> Self {
+        Self { init_time_s: 10.0, update_period_s: 10.0, second_stage_iterations: 400, noise_factor: 10.0, window_samples: 40 }
+    }
+}
+
+/// Warm-ups, in keyframes (the official `WarmupConfig`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WarmupParams {
+    /// Before this, the spline is extended by duplicating its last control point.
+    pub predict_poses: usize,
+    /// Blur and rolling shutter modelled from this keyframe on.
+    pub motion_model: usize,
+    /// Opacity reset from this keyframe on.
+    pub opacity_reset: usize,
+    /// Relocalisation from this keyframe on.
+    pub relocalisation: usize,
+}
+
+impl Default for WarmupParams {
+    fn default() -> Self {
+        Self { predict_poses: 2, motion_model: 20, opacity_reset: 40, relocalisation: 150 }
+    }
+}
+
+/// What is written besides the trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OutputParams {
+    /// Render the restored (sharp, FPN-free) image at every n-th frame (0: none).
+    pub render_every: usize,
+}
+
+impl Default for OutputParams {
+    fn default() -> Self {
+        Self { render_every: 15 }
+    }
+}
+
+/// The whole configuration (every key optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrgsConfig {
+    /// Seed of the random choices (initial pixels, past keyframes, new Gaussians).
+    pub seed: u64,
+    /// Process only the first n frames (0: all).
+    pub max_frames: usize,
+    /// The rasterizer backend.
+    pub backend: Backend,
+    /// Input conditioning.
+    pub input: InputParams,
+    /// Renderer.
+    pub renderer: RendererParams,
+    /// Tracking.
+    pub tracking: TrackingParams,
+    /// Keyframes.
+    pub keyframes: KeyframeParams,
+    /// Mapping.
+    pub mapping: MappingParams,
+    /// IMU.
+    pub imu: ImuParams,
+    /// Warm-ups.
+    pub warmup: WarmupParams,
+    /// Ablation switches.
+    pub ablation: Ablation,
+    /// Outputs.
+    pub output: OutputParams,
+}
+
+fn check(ok: bool, key: &str, message: &str) -> std::result::Result<(), String> {
+    if ok {
+        Ok(())
+    } else {
+        Err(format!("{key}: {message}"))
+    }
+}
+
+impl TrgsConfig {
+    /// Parses and validates a TOML text (`path` names it in errors).
+    pub fn from_toml(path: &std::path::Path, text: &str) -> Result<Self> {
+        let config: Self = toml::from_str(text).map_err(|e| {
+            let line = isotherm_sequence::toml_text::error_line(text, &e);
+            SlamError::Format {
+                path: path.to_path_buf(),
+                message: format!("{}{}", line.map(|l| format!("line {l}: ")).unwrap_or_default(), e.message()),
+            }
+        })?;
+        config.validate().map_err(|message| SlamError::Format { path: path.to_path_buf(), message })?;
+        Ok(config)
+    }
+
+    /// Range checks.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let (i, r, t, k, m, u) = (&self.input, &self.renderer, &self.tracking, &self.keyframes, &self.mapping, &self.imu);
+        check(i.downsample_factor >= 1, "input.downsample_factor", "must be >= 1")?;
+        check(
+            0.0 <= i.low_percentile && i.low_percentile < i.high_percentile && i.high_percentile <= 100.0,
+            "input.low_percentile",
+            "need 0 <= low < high <= 100",
+        )?;
+        check(i.range_margin >= 0.0 && i.range_margin.is_finite(), "input.range_margin", "must be >= 0")?;
+        match (i.threshold_min_counts, i.threshold_max_counts) {
+            (Some(a), Some(b)) => {
+                check(a < b && a.is_finite() && b.is_finite(), "input.threshold_min_counts", "must be below threshold_max_counts")?
+            }
+            (None, None) => {}
+            _ => return Err("input.threshold_min_counts: give both thresholds or neither".into()),
+        }
+        check(r.num_rasters >= 1, "renderer.num_rasters", "must be >= 1")?;
+        check(r.integration_window_s > 0.0 && r.integration_window_s.is_finite(), "renderer.integration_window_s", "must be > 0")?;
+        check(r.tau_s.is_none_or(|v| v > 0.0 && v.is_finite()), "renderer.tau_s", "must be > 0")?;
+        check(r.fpn_knot_s > 0.0 && r.intensity_knot_s > 0.0, "renderer.fpn_knot_s", "knot intervals must be > 0")?;
+        check(t.max_iterations >= 1, "tracking.max_iterations", "must be >= 1")?;
+        check(t.huber > 0.0 && t.lost_residual > 0.0, "tracking.huber", "huber and lost_residual must be > 0")?;
+        check(t.damping >= 0.0, "tracking.damping", "must be >= 0")?;
+        check(0.0 <= k.translation_min && k.translation_min <= k.translation_max, "keyframes.translation_min", "need 0 <= min <= max")?;
+        check((0.0..=1.0).contains(&k.iou_threshold), "keyframes.iou_threshold", "must be in [0, 1]")?;
+        check(k.window >= 1, "keyframes.window", "must be >= 1")?;
+        check(m.init_gaussians >= 1, "mapping.init_gaussians", "must be >= 1")?;
+        check(m.past_weight > 0.0, "mapping.past_weight", "must be > 0")?;
+        check((0.0..=1.0).contains(&m.back_project_alpha), "mapping.back_project_alpha", "must be in [0, 1]")?;
+        check((0.0..1.0).contains(&m.prune_opacity), "mapping.prune_opacity", "must be in [0, 1)")?;
+        check(m.refine_every >= 1, "mapping.refine_every", "must be >= 1")?;
+        check((0.0..=1.0).contains(&m.relocalisation_ssim), "mapping.relocalisation_ssim", "must be in [0, 1]")?;
+        check(u.init_time_s > 0.0 && u.update_period_s > 0.0, "imu.init_time_s", "init_time_s and update_period_s must be > 0")?;
+        check(u.noise_factor > 0.0, "imu.noise_factor", "must be > 0")?;
+        check(u.window_samples >= 1, "imu.window_samples", "must be >= 1")?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_ablation_switch_changes_exactly_one_flag() {
+        let full = Ablation::default();
+        for switch in ABLATION_SWITCHES {
+            let (key, value) = switch.set.split_once('=').unwrap();
+            let field = key.strip_prefix("ablation.").unwrap();
+            let config = TrgsConfig::from_toml(std::path::Path::new("t.toml"), &format!("[ablation]\n{field} = {value}\n")).unwrap();
+            let a = config.ablation;
+            let changed = [
+                a.gyro_before_init != full.gyro_before_init,
+                a.motion_model != full.motion_model,
+                a.pixel_fpn != full.pixel_fpn,
+                a.keyframe_weighting != full.keyframe_weighting,
+                a.opacity_reset != full.opacity_reset,
+                a.drift_correction != full.drift_correction,
+            ];
+            assert_eq!(changed.iter().filter(|c| **c).count(), 1, "{}", switch.name);
+        }
+    }
+
+    #[test]
+    fn bad_values_name_their_key_and_unknown_keys_their_line() {
+        let p = std::path::Path::new("c.toml");
+        let e = TrgsConfig::from_toml(p, "[keyframes]\nwindow = 0\n").unwrap_err().to_string();
+        assert!(e.contains("keyframes.window") && e.contains("c.toml"), "{e}");
+        let e = TrgsConfig::from_toml(p, "seed = 1\n[mapping]\nbogus = 2\n").unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("bogus"), "{e}");
+        let e = TrgsConfig::from_toml(p, "[input]\nthreshold_min_counts = 5.0\n").unwrap_err().to_string();
+        assert!(e.contains("both thresholds"), "{e}");
+    }
+}

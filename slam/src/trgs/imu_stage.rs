@@ -1,0 +1,76 @@
+//! When and how the analytic IMU initialisation ([`super::imu_init`]) enters the running
+//! system (TRGS-SLAM §4): `imu.init_time_s` after the first frame, and every
+//! `imu.update_period_s` afterwards, the initialisation runs on the trajectory so far (the
+//! last two knot intervals left out: they are still being tracked). Its similarity (scale,
+//! gravity to −z) is applied to the control points and the map; the loss switches to
+//! gyroscope + accelerometer; the biases are taken; then `imu.second_stage_iterations` mapping
+//! steps over all keyframes (the official second stage). A degenerate motion is recorded and
+//! the initialisation retried at the next frame.
+
+use super::outputs::ImuEstimate;
+use super::{mapping::Target, TrgsSlam};
+use crate::trajectory::GravityDirection;
+use crate::Result;
+use std::time::Instant;
+
+impl TrgsSlam {
+    /// Runs the IMU initialisation or update if it is due at `timestamp_ns`.
+    pub(super) fn imu_step(&mut self, timestamp_ns: i64) -> Result<()> {
+        let Some(noise) = self.noise else { return Ok(()) };
+        let period_ns = isotherm_sequence::seconds_to_ns(if self.imu_initialised {
+            self.config.imu.update_period_s
+        } else {
+            self.config.imu.init_time_s
+        });
+        let Some(first) = self.frame_times.first().map(|f| f.1) else { return Ok(()) };
+        let since = if self.imu_initialised { self.last_imu_update_ns } else { first };
+        if timestamp_ns - since < period_ns {
+            return Ok(());
+        }
+        let Some(spline) = self.spline.as_ref() else { return Ok(()) };
+        let start = Instant::now();
+        let shift = isotherm_sequence::seconds_to_ns(self.extrinsics.timeshift_cam_imu_s);
+        let (lo, hi) = (spline.start_ns() + 2 * spline.knot_interval_ns(), timestamp_ns - 2 * spline.knot_interval_ns());
+        let samples: Vec<_> = self.imu.iter().filter(|s| s.timestamp_ns - shift >= lo && s.timestamp_ns - shift <= hi).copied().collect();
+        let options = super::ImuInitOptions { window_samples: self.config.imu.window_samples, ..Default::default() };
+        let result = super::initialise(spline, &samples, &self.extrinsics, &noise, &options);
+        match result {
+            Ok(init) => {
+                let alignment = init.world_alignment();
+                let aligned = alignment.apply_to_spline(spline).map_err(super::tracking::invalid)?;
+                self.spline = Some(aligned);
+                self.map.transform(&alignment.rotation, alignment.scale);
+                for t in &mut self.tracked {
+                    t.pose = alignment.apply_to_pose(&t.pose);
+                }
+                self.spline_adam = Default::default();
+                self.imu_state = crate::trajectory::ImuState { scale: 1.0, gravity: GravityDirection::down() };
+                self.biases = init.biases;
+                self.bias_adam = Default::default();
+                self.imu_initialised = true;
+                self.last_imu_update_ns = timestamp_ns;
+                self.estimates.initialised = true;
+                self.estimates.total_scale *= init.scale;
+                let targets: Vec<Target> =
+                    (0..self.keyframes.len()).map(|k| Target { keyframe: k, weight: 1.0, in_window: true }).collect();
+                self.map_targets(&targets, self.config.imu.second_stage_iterations)?;
+                self.estimates.estimates.push(ImuEstimate {
+                    timestamp_ns,
+                    scale: init.scale,
+                    gravity_direction: init.gravity.direction().into(),
+                    gyro_bias_rad_s: init.biases.gyro_rad_s.into(),
+                    accel_bias_m_s2: init.biases.accel_m_s2.into(),
+                    samples: init.samples_used,
+                    duration_ms: start.elapsed().as_secs_f64() * 1e3,
+                });
+            }
+            Err(e) => {
+                if self.estimates.refused.len() < 100 {
+                    self.estimates.refused.push(format!("{timestamp_ns}: {e}"));
+                }
+            }
+        }
+        self.imu_init_ms += start.elapsed().as_secs_f64() * 1e3;
+        Ok(())
+    }
+}
