@@ -151,3 +151,33 @@ fn interpolated_ground_truth_stays_within_its_bound_of_the_exact_one() {
         assert!(dr <= interpolated.info.error_bound_deg + 1e-7, "t = {t} ns: {dr} deg > bound {}", interpolated.info.error_bound_deg);
     }
 }
+
+#[test]
+fn ground_truth_follows_the_true_camera_imu_offset_not_the_calibrated_one() {
+    // The calibration reports 2 ms, the data carry 2 + 5 ms.
+    let dir = common::TempDir::new("gt-offset");
+    let text = common::small_scenario().replace("duration_s = 0.134", "duration_s = 1.0")
+        + "\n[imu]\nrate_hz = 400.0\ntimeshift_cam_imu_s = 0.002\nunmodelled_timeshift_s = 0.005\n";
+    let scenario = dir.write("s.toml", &text);
+    let loaded = isotherm::harness::scenario::HarnessScenario::load(&scenario).unwrap().loaded;
+    let out = dir.path().join("seq");
+    let options = isotherm_sim::generate::GenerateOptions { out: out.clone(), frames: Some(6), ..Default::default() };
+    isotherm_sim::generate::generate(&loaded, &options, &|_, _| {}).unwrap();
+    let mut sequence = isotherm_sequence::Sequence::open(&out).unwrap();
+    assert_eq!(sequence.calibration.cam0.timeshift_cam_imu, 0.002);
+    let stored = sequence.groundtruth_cam0.clone();
+    let exact = GroundTruth::from_sequence(&sequence).unwrap();
+    assert_eq!(exact.info.source, GroundTruthSource::Exact, "{:?}", exact.info.note);
+    for p in &stored {
+        assert!((exact.pose_at(p.timestamp_ns).unwrap().translation.vector - p.pose.translation.vector).norm() < 1e-6);
+    }
+    // Interpolating the IMU-rate body states (here forced by a cam0.tum the exact trajectory
+    // does not reproduce) shifts them by the true offset too.
+    sequence.groundtruth_cam0[0].pose.translation.vector.x += 1.0;
+    let body = GroundTruth::from_sequence(&sequence).unwrap();
+    assert_eq!(body.info.source, GroundTruthSource::InterpolatedBody);
+    for p in &stored[1..] {
+        let dp = (body.pose_at(p.timestamp_ns).unwrap().translation.vector - p.pose.translation.vector).norm();
+        assert!(dp <= body.info.error_bound_m + 1e-9, "{dp} m > bound {} m", body.info.error_bound_m);
+    }
+}

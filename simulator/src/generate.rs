@@ -3,7 +3,8 @@
 //! Order of work: IMU (all samples), then the thermal camera frame by frame — adaptive
 //! global-shutter renders fed to the microbolometer filter, readout at rolling-shutter times,
 //! FPN + gain, temporal noise, defects, 14-bit quantisation, NUC freezes — with the registered
-//! depth frame and the ground-truth images of each frame. Everything is written into a hidden
+//! depth frame and the ground-truth images of each frame; frames the driver drops
+//! ([`crate::dropouts`]) are simulated but not written. Everything is written into a hidden
 //! staging directory that is renamed into place after the manifest, so only complete
 //! sequences ever appear under the requested name.
 
@@ -45,12 +46,14 @@ pub struct GenerateOptions {
 pub struct GenerateSummary {
     /// The sequence directory.
     pub out: PathBuf,
-    /// Thermal frames.
+    /// Thermal frames written.
     pub frames: usize,
     /// Shutter corrections.
     pub nuc_events: usize,
-    /// Frozen frames.
+    /// Frozen frames (of those written).
     pub nuc_frames: usize,
+    /// Frames simulated but dropped (`camera.drop_fraction`), not counted in `frames`.
+    pub dropped_frames: usize,
     /// Depth frames.
     pub depth_frames: usize,
     /// IMU samples.
@@ -169,7 +172,7 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
         Some(scene) => {
             let mut camera = ThermalCamera::new(c, scene, &band, &trajectory, scenario.seed, scenario.duration_s)?;
             let written = write_camera(&scenario, &mut camera, &mut out, n_frames, &camera_from_imu, &mut summary, progress)?;
-            write_moving_objects(&dir, scene, &written.timestamps_ns, scenario_timeshift_s(&scenario))?;
+            write_moving_objects(&dir, scene, &written.timestamps_ns, scenario.true_timeshift_s())?;
             (summary.renders, summary.primary_rays, summary.nuc_events) = (camera.renders, camera.primary_rays, camera.nuc_events());
             summary.edge_probes = camera.edge_probes();
             Some(written.calibration)
@@ -209,7 +212,7 @@ struct CameraWritten {
     timestamps_ns: Vec<i64>,
 }
 
-/// Simulates and writes every thermal and depth frame.
+/// Simulates every thermal frame and writes those the driver delivers, with the depth frames.
 fn write_camera(
     scenario: &Scenario,
     camera: &mut ThermalCamera,
@@ -220,43 +223,55 @@ fn write_camera(
     progress: Progress,
 ) -> Result<CameraWritten> {
     create_camera_dirs(scenario, &out.dir)?;
-    let timeshift_s = if scenario.imu.enabled { scenario.imu.timeshift_cam_imu_s } else { 0.0 };
-    let calibration = camera.calibration(camera_from_imu, timeshift_s);
+    // The calibration reports the calibrated shift; the stamps carry the true one (the two
+    // differ by imu.unmodelled_timeshift_s).
+    let reported_timeshift_s = if scenario.imu.enabled { scenario.imu.timeshift_cam_imu_s } else { 0.0 };
+    let timeshift_s = scenario.true_timeshift_s();
+    let calibration = camera.calibration(camera_from_imu, reported_timeshift_s);
     let (w, h) = (camera.rig.camera.width, camera.rig.camera.height);
+    let dropped = crate::dropouts::dropped_frames(n_frames, scenario.camera.drop_fraction, scenario.seed);
     let (mut frames, mut depth_frames, mut gt_poses) = (Vec::with_capacity(n_frames), Vec::new(), Vec::with_capacity(n_frames));
-    for k in 0..n_frames {
+    for (k, &is_dropped) in dropped.iter().enumerate() {
+        // A dropped frame is simulated in full (every stateful model and random stream runs
+        // on, so the delivered frames do not depend on which drop); only its thermal outputs
+        // are not written. The depth sensor is a device of its own and still delivers.
+        let delivered = !is_dropped;
         let frame = camera.frame(k);
-        summary.nuc_frames += usize::from(frame.frozen);
         let t_mid = frame.readout.mid_s(w, h);
         let stamp_ns = seconds_to_ns(t_mid - timeshift_s);
         let filename = frame_file_name(k, "png");
-        let raw = GrayImageU16 { width: w, height: h, data: frame.counts };
-        image_io::write_png16(&out.dir.join(CAM0_RAW_DIR).join(&filename), &raw)?;
-        if let Some(agc_image) = agc(scenario.camera.adc.agc, &raw.data, camera.adc.max_count as u16) {
-            image_io::write_png8(&out.dir.join(CAM0_AGC_DIR).join(&filename), w, h, &agc_image)?;
-        }
-        let line_time_ns = seconds_to_ns(scenario.camera.microbolometer.line_time_s);
-        let first_row_ns = seconds_to_ns(frame.readout.first_row_s - timeshift_s);
-        frames.push(FrameRecord {
-            index: k,
-            timestamp_ns: stamp_ns,
-            first_row_ns,
-            line_time_ns,
-            nuc: frame.frozen,
-            filename: filename.clone(),
-        });
         let mid_pose = camera.rig.trajectory.pose(t_mid);
-        gt_poses.push(StampedPose { timestamp_ns: stamp_ns, pose: mid_pose });
         let (exact_z, cos_incidence) = camera.depth(&mid_pose, t_mid);
-        if scenario.output.ground_truth_images {
-            let sharp = camera.sharp(&frame.readout);
-            let mut images = vec![(GT_RADIANCE_DIR, sharp), (GT_SIGNAL_DIR, to_f32(&frame.signal)), (GT_FPN_DIR, to_f32(&frame.offsets))];
-            if scenario.depth.enabled {
-                images.push((GT_DEPTH_DIR, exact_z.iter().map(|&z| if z.is_finite() { z } else { 0.0 }).collect()));
+        let sharp = scenario.output.ground_truth_images.then(|| camera.sharp(&frame.readout));
+        let raw = GrayImageU16 { width: w, height: h, data: frame.counts };
+        if delivered {
+            summary.nuc_frames += usize::from(frame.frozen);
+            image_io::write_png16(&out.dir.join(CAM0_RAW_DIR).join(&filename), &raw)?;
+            if let Some(agc_image) = agc(scenario.camera.adc.agc, &raw.data, camera.adc.max_count as u16) {
+                image_io::write_png8(&out.dir.join(CAM0_AGC_DIR).join(&filename), w, h, &agc_image)?;
             }
-            for (folder, data) in images {
-                image_io::write_exr(&out.dir.join(folder).join(frame_file_name(k, "exr")), &GrayImageF32 { width: w, height: h, data })?;
+            frames.push(FrameRecord {
+                index: k,
+                timestamp_ns: stamp_ns,
+                first_row_ns: seconds_to_ns(frame.readout.first_row_s - timeshift_s),
+                line_time_ns: seconds_to_ns(scenario.camera.microbolometer.line_time_s),
+                nuc: frame.frozen,
+                filename: filename.clone(),
+            });
+            gt_poses.push(StampedPose { timestamp_ns: stamp_ns, pose: mid_pose });
+            if let Some(sharp) = sharp {
+                let mut images =
+                    vec![(GT_RADIANCE_DIR, sharp), (GT_SIGNAL_DIR, to_f32(&frame.signal)), (GT_FPN_DIR, to_f32(&frame.offsets))];
+                if scenario.depth.enabled {
+                    images.push((GT_DEPTH_DIR, exact_z.iter().map(|&z| if z.is_finite() { z } else { 0.0 }).collect()));
+                }
+                for (folder, data) in images {
+                    let image = GrayImageF32 { width: w, height: h, data };
+                    image_io::write_exr(&out.dir.join(folder).join(frame_file_name(k, "exr")), &image)?;
+                }
             }
+        } else {
+            summary.dropped_frames += 1;
         }
         let depth = scenario
             .depth
@@ -268,14 +283,18 @@ fn write_camera(
         }
         out.flush_imu(stamp_ns)?;
         if let Some(bag) = out.bag.as_mut() {
-            bag.write_mono16(CAM0_TOPIC, "cam0", stamp_ns, &raw)?;
-            bag.write_camera_info("/cam0/camera_info", "cam0", stamp_ns, &calibration)?;
+            if delivered {
+                bag.write_mono16(CAM0_TOPIC, "cam0", stamp_ns, &raw)?;
+                bag.write_camera_info("/cam0/camera_info", "cam0", stamp_ns, &calibration)?;
+            }
             if let Some(depth) = &depth {
                 let metres: Vec<f32> =
                     depth.iter().map(|&d| if d == 0 { f32::NAN } else { (f64::from(d) / DEPTH_UNITS_PER_M) as f32 }).collect();
                 bag.write_float_image(DEPTH0_TOPIC, "depth0", stamp_ns, w, h, &metres)?;
             }
-            bag.write_pose("/groundtruth/pose", "world", stamp_ns, &mid_pose)?;
+            if delivered {
+                bag.write_pose("/groundtruth/pose", "world", stamp_ns, &mid_pose)?;
+            }
         }
         progress(k + 1, n_frames);
     }
@@ -284,17 +303,9 @@ fn write_camera(
         records::write_depth_frames_csv(&out.dir.join(DEPTH0_FRAMES), &depth_frames)?;
     }
     records::write_tum(&out.dir.join(GT_CAM0_TUM), &gt_poses)?;
-    summary.frames = n_frames;
+    summary.frames = frames.len();
     summary.depth_frames = depth_frames.len();
     Ok(CameraWritten { calibration, timestamps_ns: gt_poses.iter().map(|p| p.timestamp_ns).collect() })
-}
-
-fn scenario_timeshift_s(scenario: &Scenario) -> f64 {
-    if scenario.imu.enabled {
-        scenario.imu.timeshift_cam_imu_s
-    } else {
-        0.0
-    }
 }
 
 /// Ground truth of the moving objects: world_from_object at every camera timestamp (the

@@ -6,6 +6,8 @@
 //! its angular velocity is ω_b = R_camera_from_imuᵀ·ω_camera. Noise per axis (Kalibr):
 //! white σ_d = σ_c/√Δt, bias random walk b_{k+1} = b_k + σ_b·√Δt·N(0, 1); measured =
 //! (I + M)·true + b + n with M = diag(scale) + misalignment (off-diagonal, symmetric part).
+//! Samples are stamped on the IMU clock, which is the simulation time; the camera clock is
+//! t_cam = t_imu − timeshift (Kalibr's sign), see [`ImuConfig::true_timeshift_s`].
 
 use crate::error::{Result, SimError};
 use crate::rng::{RandomStream, Stream};
@@ -63,9 +65,20 @@ pub struct ImuConfig {
     /// Position of the IMU origin in the camera frame, m.
     #[serde(default = "d_trans")]
     pub imu_in_camera_m: [f64; 3],
-    /// Kalibr timeshift_cam_imu: t_imu = t_cam + shift, s.
+    /// Kalibr timeshift_cam_imu: t_imu = t_cam + shift, s. Written to `calibration.yaml`.
     #[serde(default)]
     pub timeshift_cam_imu_s: f64,
+    /// A further camera–IMU offset in the data that the calibration does not report, s (a
+    /// user's wrong calibration): the clocks really are t_imu = t_cam + timeshift_cam_imu_s +
+    /// unmodelled_timeshift_s, while `calibration.yaml` says timeshift_cam_imu_s. Positive:
+    /// every image is stamped this much earlier than the calibration implies.
+    #[serde(default)]
+    pub unmodelled_timeshift_s: f64,
+    /// Intervals `[start_s, duration_s]` on the IMU clock with no measured samples (a driver
+    /// gap): start ≤ t < start + duration is removed from `imu0/data.csv` and the bag; the
+    /// bias walk and the ground truth go on.
+    #[serde(default)]
+    pub gaps: Vec<[f64; 2]>,
 }
 
 fn yes() -> bool {
@@ -133,6 +146,20 @@ impl ImuConfig {
         if vectors.iter().flatten().chain([&self.timeshift_cam_imu_s]).any(|v| !v.is_finite()) {
             return Err(SimError::config("imu", "biases, scale, misalignment, lever arm and time shift must be finite"));
         }
+        if !(self.unmodelled_timeshift_s.abs() <= 1.0) {
+            return Err(SimError::config(
+                "imu.unmodelled_timeshift_s",
+                format!("must be in [-1, 1] s, found {}", self.unmodelled_timeshift_s),
+            ));
+        }
+        for (i, &[start_s, duration_s]) in self.gaps.iter().enumerate() {
+            if !(start_s.is_finite() && start_s >= 0.0 && duration_s.is_finite() && duration_s > 0.0) {
+                return Err(SimError::config(
+                    format!("imu.gaps[{i}]"),
+                    format!("need [start_s >= 0, duration_s > 0], found [{start_s}, {duration_s}]"),
+                ));
+            }
+        }
         let r = Matrix3::from_fn(|i, j| self.camera_from_imu_rotation[i][j]);
         if ((r * r.transpose()) - Matrix3::identity()).norm() > 1e-6 || (r.determinant() - 1.0).abs() > 1e-6 {
             return Err(SimError::config("imu.camera_from_imu_rotation", "must be a rotation matrix (orthonormal, det +1)"));
@@ -152,6 +179,12 @@ impl ImuConfig {
         }
     }
 
+    /// The true clock offset of the data: t_imu = t_cam + this (the calibrated shift plus the
+    /// unmodelled one).
+    pub fn true_timeshift_s(&self) -> f64 {
+        self.timeshift_cam_imu_s + self.unmodelled_timeshift_s
+    }
+
     /// camera_from_imu as an isometry.
     pub fn camera_from_imu(&self) -> Pose {
         let r = Matrix3::from_fn(|i, j| self.camera_from_imu_rotation[i][j]);
@@ -164,7 +197,7 @@ impl ImuConfig {
 
 /// Noise-free and measured IMU streams plus the ground-truth body states.
 pub struct ImuSimulation {
-    /// Measured samples.
+    /// Measured samples (those in [`ImuConfig::gaps`] left out).
     pub measured: Vec<ImuSample>,
     /// Noise- and bias-free samples.
     pub clean: Vec<ImuSample>,
@@ -217,9 +250,58 @@ pub fn simulate(config: &ImuConfig, trajectory: &Trajectory, duration_s: f64, se
         });
         let gyro = gyro_m * gyro_true + gyro_bias + draw(streams[0], k) * (config.gyroscope_noise_density / dt.sqrt());
         let accel = accel_m * accel_true + accel_bias + draw(streams[2], k) * (config.accelerometer_noise_density / dt.sqrt());
-        measured.push(ImuSample { timestamp_ns, gyro_rad_s: gyro, accel_m_s2: accel });
+        if !crate::dropouts::in_imu_gap(&config.gaps, timestamp_ns) {
+            measured.push(ImuSample { timestamp_ns, gyro_rad_s: gyro, accel_m_s2: accel });
+        }
         gyro_bias += draw(streams[1], k) * (config.gyroscope_random_walk * dt.sqrt());
         accel_bias += draw(streams[3], k) * (config.accelerometer_random_walk * dt.sqrt());
     }
     ImuSimulation { measured, clean, body }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trajectory::TrajectoryConfig;
+
+    fn orbit() -> Trajectory {
+        let config: TrajectoryConfig = toml::from_str(
+            "speed = \"fast\"\n[orbit]\ncenter_m = [0.0, 0.0, 0.9]\nradius_m = 2.0\nheight_m = 1.5\nperiod_s = 10.0\n[handheld]\n",
+        )
+        .unwrap();
+        Trajectory::new(&config, 5, None).unwrap()
+    }
+
+    #[test]
+    fn gaps_remove_exactly_their_samples_and_leave_the_rest_and_the_ground_truth_unchanged() {
+        let trajectory = orbit();
+        let plain = ImuConfig { rate_hz: 400.0, ..ImuConfig::default() };
+        let gapped = ImuConfig { gaps: vec![[0.5, 0.5], [1.6, 0.1]], ..plain.clone() };
+        let (a, b) = (simulate(&plain, &trajectory, 2.0, 9), simulate(&gapped, &trajectory, 2.0, 9));
+        assert_eq!(a.measured.len(), 801);
+        assert_eq!(b.measured.len(), 801 - 200 - 40, "0.5 s and 0.1 s at 400 Hz");
+        let in_gap = |t_ns: i64| (500_000_000..1_000_000_000).contains(&t_ns) || (1_600_000_000..1_700_000_000).contains(&t_ns);
+        let kept: Vec<&ImuSample> = a.measured.iter().filter(|m| !in_gap(m.timestamp_ns)).collect();
+        assert_eq!(kept.len(), b.measured.len());
+        for (x, y) in kept.iter().zip(&b.measured) {
+            assert_eq!((x.timestamp_ns, x.gyro_rad_s, x.accel_m_s2), (y.timestamp_ns, y.gyro_rad_s, y.accel_m_s2));
+        }
+        assert_eq!(b.measured.iter().filter(|m| m.timestamp_ns >= 500_000_000).map(|m| m.timestamp_ns).next(), Some(1_000_000_000));
+        assert_eq!((b.clean.len(), b.body.len()), (801, 801), "ground truth complete");
+        assert_eq!(a.body.last().map(|s| s.gyro_bias_rad_s), b.body.last().map(|s| s.gyro_bias_rad_s), "the bias walk goes on");
+    }
+
+    #[test]
+    fn new_keys_are_validated() {
+        let bad_gap = ImuConfig { gaps: vec![[0.5, 0.5], [-1.0, 0.2]], ..ImuConfig::default() };
+        let message = bad_gap.validate().unwrap_err().to_string();
+        assert!(message.contains("imu.gaps[1]") && message.contains("[-1, 0.2]"), "{message}");
+        let zero = ImuConfig { gaps: vec![[1.0, 0.0]], ..ImuConfig::default() };
+        assert!(zero.validate().unwrap_err().to_string().contains("imu.gaps[0]"));
+        let far = ImuConfig { unmodelled_timeshift_s: 2.0, ..ImuConfig::default() };
+        assert!(far.validate().unwrap_err().to_string().contains("imu.unmodelled_timeshift_s"));
+        let shifted = ImuConfig { timeshift_cam_imu_s: 0.002, unmodelled_timeshift_s: 0.005, ..ImuConfig::default() };
+        assert!(shifted.validate().is_ok());
+        assert!((shifted.true_timeshift_s() - 0.007).abs() < 1e-15);
+    }
 }

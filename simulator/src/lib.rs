@@ -6,12 +6,14 @@
 //! Data flow: [`trajectory`] → [`render`] (radiance over a [`scene`], band-integrated by
 //! [`radiometry`]) → [`microbolometer`] (τ blur, read at [`rolling_shutter`] times) → [`fpn`],
 //! [`nuc`], [`noise`] → [`adc`] (14-bit counts); [`depth`] and [`imu`] from the same
-//! trajectory; [`generate`] writes it all through `isotherm-sequence`.
+//! trajectory; [`dropouts`] removes what a real driver loses (frames, IMU samples); [`generate`]
+//! writes it all through `isotherm-sequence`.
 
 pub mod adc;
 pub mod camera;
 pub mod config;
 pub mod depth;
+pub mod dropouts;
 pub mod error;
 pub mod fpn;
 pub mod generate;

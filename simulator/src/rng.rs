@@ -45,6 +45,8 @@ pub enum Stream {
     Procedural,
     /// Procedural temperature noise on surfaces.
     SurfaceNoise,
+    /// Which camera frames the driver drops.
+    FrameDrop,
 }
 
 #[inline]

@@ -52,6 +52,11 @@ pub struct CameraConfig {
     /// k1, k2, p1, p2.
     #[serde(default = "d_distortion")]
     pub distortion: [f64; 4],
+    /// Fraction of the frames that the driver drops, in [0, 1): they are simulated but not
+    /// delivered (absent from `cam0/frames.csv`, the images, the ground truth at frame times
+    /// and the bag; the others and their timestamps unchanged). See [`crate::dropouts`].
+    #[serde(default)]
+    pub drop_fraction: f64,
     /// Spectral band.
     #[serde(default)]
     pub band: BandConfig,
@@ -205,6 +210,16 @@ impl LoadedScenario {
 }
 
 impl Scenario {
+    /// The true camera–IMU clock offset of the data, s: t_imu = t_cam + this (the IMU clock is
+    /// the simulation time); 0 without an IMU. See [`ImuConfig::true_timeshift_s`].
+    pub fn true_timeshift_s(&self) -> f64 {
+        if self.imu.enabled {
+            self.imu.true_timeshift_s()
+        } else {
+            0.0
+        }
+    }
+
     /// Checks every range that a struct type cannot.
     pub fn validate(&self) -> Result<()> {
         if !(self.duration_s > 0.0 && self.duration_s <= 86_400.0) {
@@ -219,6 +234,9 @@ impl Scenario {
             let camera = PinholeRadtan::from_config(&c.geometry())?;
             if !(c.rate_hz > 0.0 && c.rate_hz <= 1000.0) {
                 return Err(SimError::config("camera.rate_hz", format!("must be in (0, 1000] Hz, found {}", c.rate_hz)));
+            }
+            if !(c.drop_fraction >= 0.0 && c.drop_fraction < 1.0) {
+                return Err(SimError::config("camera.drop_fraction", format!("must be in [0, 1), found {}", c.drop_fraction)));
             }
             c.microbolometer.validate()?;
             let m = &c.microbolometer;

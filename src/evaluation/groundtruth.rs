@@ -2,7 +2,9 @@
 //!
 //! An isotherm sequence stores the fully resolved scenario in its manifest, so the exact
 //! continuous-time trajectory can be re-created and evaluated at each estimate timestamp
-//! (camera clock `t_cam`; trajectory time `t = t_cam + timeshift_cam_imu`). The re-created
+//! (camera clock `t_cam`; trajectory time `t = t_cam + timeshift`, the true shift of the data:
+//! the manifest's, which includes an unmodelled offset the calibration does not report, else
+//! the calibration's `timeshift_cam_imu`). The re-created
 //! trajectory is checked against `groundtruth/cam0.tum` (to 1e-6 m / 1e-6 rad) before it is
 //! trusted. Where it cannot be re-created (a TUM-driven trajectory, a recording from another
 //! tool, a generator that changed), the pose is interpolated on SE(3) — linear in translation,
@@ -91,7 +93,7 @@ impl GroundTruth {
             }
             Err(why) => why,
         };
-        let timeshift_s = sequence.calibration.cam0.timeshift_cam_imu;
+        let timeshift_s = true_timeshift_s(sequence);
         let (samples, source) = if sequence.groundtruth_body.len() >= 2 {
             let body_from_camera = sequence.calibration.cam0.camera_from_imu().inverse();
             let shift_ns = isotherm_sequence::seconds_to_ns(timeshift_s);
@@ -145,16 +147,26 @@ impl GroundTruth {
     }
 }
 
+/// The scenario a sequence's manifest records, if it has one that parses.
+fn manifest_scenario(sequence: &Sequence) -> std::result::Result<Scenario, String> {
+    let manifest = sequence.manifest.as_ref().ok_or("no manifest.toml (not written by isotherm)")?;
+    toml::Value::Table(manifest.scenario.clone()).try_into().map_err(|e| format!("manifest scenario does not parse: {e}"))
+}
+
+/// The camera–IMU shift of the data (t_imu = t_cam + shift): the simulated one where the
+/// manifest says (it includes `imu.unmodelled_timeshift_s`), else the calibration's.
+fn true_timeshift_s(sequence: &Sequence) -> f64 {
+    manifest_scenario(sequence).map_or(sequence.calibration.cam0.timeshift_cam_imu, |s| s.true_timeshift_s())
+}
+
 /// Re-creates the continuous trajectory from the manifest and checks it against cam0.tum.
 fn exact_trajectory(sequence: &Sequence) -> std::result::Result<(Trajectory, f64), String> {
-    let manifest = sequence.manifest.as_ref().ok_or("no manifest.toml (not written by isotherm)")?;
-    let scenario: Scenario =
-        toml::Value::Table(manifest.scenario.clone()).try_into().map_err(|e| format!("manifest scenario does not parse: {e}"))?;
+    let scenario = manifest_scenario(sequence)?;
     if scenario.trajectory.tum.is_some() {
         return Err("the trajectory was driven by a TUM file, which the manifest does not embed".into());
     }
     let trajectory = Trajectory::new(&scenario.trajectory, scenario.seed, None).map_err(|e| e.to_string())?;
-    let timeshift_s = if scenario.imu.enabled { scenario.imu.timeshift_cam_imu_s } else { 0.0 };
+    let timeshift_s = scenario.true_timeshift_s();
     for stored in &sequence.groundtruth_cam0 {
         let pose = trajectory.pose(stored.timestamp_ns as f64 * 1e-9 + timeshift_s);
         let dp = (pose.translation.vector - stored.pose.translation.vector).norm();
