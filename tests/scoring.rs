@@ -88,11 +88,32 @@ fn scale_of_1_1() {
         let s = ate(&run(&r, est.clone(), mode));
         assert!((s - centred).abs() < 1e-9, "{mode:?}: {s} vs {centred}");
     }
-    let sim3 = run(&r, est, Alignment::Sim3);
+    let sim3 = run(&r, est.clone(), Alignment::Sim3);
     assert!(ate(&sim3) < 1e-9);
     let a = sim3.alignment.unwrap();
     assert!((a.scale - 1.0 / 1.1).abs() < 1e-12);
     assert!((a.scale_error_pct.unwrap() - 10.0).abs() < 1e-9);
+    // The scale error comes from a Sim(3) alignment of its own under every other protocol
+    // alignment, which itself stays scale-free.
+    for mode in [Alignment::Se3, Alignment::Posyaw, Alignment::None] {
+        let a = run(&r, est.clone(), mode).alignment.unwrap();
+        assert_eq!(a.scale, 1.0, "{mode:?}");
+        assert!((a.scale_error_pct.unwrap() - 10.0).abs() < 1e-9, "{mode:?}: {:?}", a.scale_error_pct);
+    }
+}
+
+#[test]
+fn scale_error_of_an_estimate_three_percent_short_under_a_rigid_transform() {
+    // estimate = T ∘ (0.97 · reference) for a rigid T: 3 % too small, whatever the frame.
+    let r = reference(600);
+    let t = Pose::from_parts(Translation3::new(0.4, -1.1, 0.2), UnitQuaternion::from_euler_angles(0.2, -0.1, 0.9));
+    let est = map(&r, |p| t * Pose::from_parts((p.translation.vector * 0.97).into(), p.rotation));
+    let se3 = run(&r, est.clone(), Alignment::Se3);
+    assert!((se3.metric("scale_error_pct").unwrap() - 3.0).abs() < 1e-9, "{:?}", se3.metric("scale_error_pct"));
+    assert!(ate(&se3) > 1e-3, "SE(3) alignment cannot absorb the scale");
+    let sim3 = run(&r, est, Alignment::Sim3);
+    assert!((sim3.alignment.as_ref().unwrap().scale - 1.0 / 0.97).abs() < 1e-9);
+    assert!((sim3.metric("scale_error_pct").unwrap() - 3.0).abs() < 1e-9);
 }
 
 #[test]

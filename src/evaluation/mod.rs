@@ -2,7 +2,8 @@
 //!
 //! The ground truth is evaluated at every estimate timestamp ([`groundtruth`]), so there is
 //! no timestamp association. The estimate is aligned ([`alignment`]), then the absolute and
-//! relative errors ([`metrics`]), the coverage ([`coverage`]) and, where the SLAM wrote
+//! relative errors ([`metrics`]), the scale error (of a Sim(3) alignment, whichever alignment
+//! the protocol uses), the coverage ([`coverage`]) and, where the SLAM wrote
 //! renders, image metrics ([`image_metrics`]) are computed. The evaluation [`Protocol`] is a
 //! versioned object stored with every result, so scores from different settings are never
 //! silently compared.
@@ -136,7 +137,10 @@ pub struct AlignmentResult {
     pub translation_m: [f64; 3],
     /// Scale applied to the estimate (1 unless Sim(3)).
     pub scale: f64,
-    /// Estimate scale relative to the truth, error in % (Sim(3) only).
+    /// Scale error of the estimate, % : 100·|1/c − 1| with c the scale of a Sim(3) Umeyama
+    /// alignment of the same poses (the protocol's own when it is `sim3`, else one computed
+    /// for this metric alone, whatever the protocol's alignment), so 1/c is the estimate's
+    /// scale relative to the truth.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub scale_error_pct: Option<f64>,
 }
@@ -299,6 +303,7 @@ fn score_pairs(groundtruth: &GroundTruth, poses: &[StampedPose], reference: &[is
     let ref_m: Vec<Vector3<f64>> = reference.iter().map(|p| p.translation.vector).collect();
     let n_align = if protocol.align_first_n == 0 { est_m.len() } else { protocol.align_first_n.min(est_m.len()) };
     let s: Similarity = align(&est_m[..n_align], &ref_m[..n_align], protocol.alignment);
+    let sim3 = if protocol.alignment == Alignment::Sim3 { s } else { align(&est_m[..n_align], &ref_m[..n_align], Alignment::Sim3) };
     let aligned = metrics::apply_alignment(&estimate, &s);
     let (ate_m, ate_deg) = metrics::ate_errors(reference, &aligned);
     let rpe: Vec<Rpe> = protocol
@@ -322,7 +327,7 @@ fn score_pairs(groundtruth: &GroundTruth, poses: &[StampedPose], reference: &[is
             rotation_deg: s.rotation.angle().to_degrees(),
             translation_m: s.translation.into(),
             scale: s.scale,
-            scale_error_pct: (protocol.alignment == Alignment::Sim3).then(|| 100.0 * (1.0 / s.scale - 1.0).abs()),
+            scale_error_pct: Some(100.0 * (1.0 / sim3.scale - 1.0).abs()),
         }),
         ate: Some(metrics::ate(&ate_m, &ate_deg)),
         rpe,

@@ -79,6 +79,22 @@ def test_ate_matches_evo(tmp_path, mode, scale, evo_align):
         assert score["alignment"]["scale"] == pytest.approx(scale, rel=1e-2)
 
 
+@pytest.mark.parametrize("mode", ["se3", "sim3", "posyaw", "none"])
+def test_scale_error_is_that_of_evos_sim3_umeyama_whatever_the_alignment(tmp_path, mode):
+    from evo.core.geometry import umeyama_alignment
+
+    ref, est = make_pair(tmp_path, 1.3)
+    score = ours(tmp_path, ref, est, "--align", mode)
+    ref_p, est_p = np.loadtxt(ref)[:, 1:4].T, np.loadtxt(est)[:, 1:4].T
+    _, _, c = umeyama_alignment(est_p, ref_p, True)
+    assert c == pytest.approx(1.3, rel=1e-2), "the estimate is the reference shrunk by 1.3"
+    assert score["alignment"]["scale_error_pct"] == pytest.approx(100.0 * abs(1.0 / c - 1.0), rel=1e-6)
+    if mode == "sim3":
+        assert score["alignment"]["scale"] == pytest.approx(c, rel=1e-9)
+    else:
+        assert score["alignment"]["scale"] == 1.0
+
+
 def test_ate_align_first_n_matches_evo(tmp_path):
     ref, est = make_pair(tmp_path, 1.0, seed=5)
     score = ours(tmp_path, ref, est, "--align", "se3", "--align-first-n", "60")
