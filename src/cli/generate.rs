@@ -83,18 +83,20 @@ impl GenerateArgs {
         let summary = generate(loaded, &options, &progress::callback(&bar))?;
         bar.finish_and_clear();
         let elapsed = start.elapsed().as_secs_f64();
+        let simulated = summary.frames + summary.dropped_frames;
         println!(
-            "wrote {}: {} frames ({} frozen by {} NUC), {} depth frames, {} IMU samples in {:.1} s ({:.1} frames/s, {:.2} M primary rays/s, {:.1} renders/frame, {:.1} % of rays on edge probes)",
+            "wrote {}: {} frames ({} frozen by {} NUC{}), {} depth frames, {} IMU samples in {:.1} s ({:.1} frames/s, {:.2} M primary rays/s, {:.1} renders/frame, {:.1} % of rays on edge probes)",
             summary.out.display(),
             summary.frames,
             summary.nuc_frames,
             summary.nuc_events,
+            if summary.dropped_frames > 0 { format!("; {} more simulated and dropped", summary.dropped_frames) } else { String::new() },
             summary.depth_frames,
             summary.imu_samples,
             elapsed,
-            summary.frames as f64 / elapsed,
+            simulated as f64 / elapsed,
             summary.primary_rays as f64 / elapsed / 1e6,
-            summary.renders as f64 / summary.frames.max(1) as f64,
+            summary.renders as f64 / simulated.max(1) as f64,
             100.0 * summary.edge_probes as f64 / summary.primary_rays.max(1) as f64
         );
         Ok(())
