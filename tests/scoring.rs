@@ -88,11 +88,32 @@ fn scale_of_1_1() {
         let s = ate(&run(&r, est.clone(), mode));
         assert!((s - centred).abs() < 1e-9, "{mode:?}: {s} vs {centred}");
     }
-    let sim3 = run(&r, est, Alignment::Sim3);
+    let sim3 = run(&r, est.clone(), Alignment::Sim3);
     assert!(ate(&sim3) < 1e-9);
     let a = sim3.alignment.unwrap();
     assert!((a.scale - 1.0 / 1.1).abs() < 1e-12);
     assert!((a.scale_error_pct.unwrap() - 10.0).abs() < 1e-9);
+    // The scale error comes from a Sim(3) alignment of its own under every other protocol
+    // alignment, which itself stays scale-free.
+    for mode in [Alignment::Se3, Alignment::Posyaw, Alignment::None] {
+        let a = run(&r, est.clone(), mode).alignment.unwrap();
+        assert_eq!(a.scale, 1.0, "{mode:?}");
+        assert!((a.scale_error_pct.unwrap() - 10.0).abs() < 1e-9, "{mode:?}: {:?}", a.scale_error_pct);
+    }
+}
+
+#[test]
+fn scale_error_of_an_estimate_three_percent_short_under_a_rigid_transform() {
+    // estimate = T ∘ (0.97 · reference) for a rigid T: 3 % too small, whatever the frame.
+    let r = reference(600);
+    let t = Pose::from_parts(Translation3::new(0.4, -1.1, 0.2), UnitQuaternion::from_euler_angles(0.2, -0.1, 0.9));
+    let est = map(&r, |p| t * Pose::from_parts((p.translation.vector * 0.97).into(), p.rotation));
+    let se3 = run(&r, est.clone(), Alignment::Se3);
+    assert!((se3.metric("scale_error_pct").unwrap() - 3.0).abs() < 1e-9, "{:?}", se3.metric("scale_error_pct"));
+    assert!(ate(&se3) > 1e-3, "SE(3) alignment cannot absorb the scale");
+    let sim3 = run(&r, est, Alignment::Sim3);
+    assert!((sim3.alignment.as_ref().unwrap().scale - 1.0 / 0.97).abs() < 1e-9);
+    assert!((sim3.metric("scale_error_pct").unwrap() - 3.0).abs() < 1e-9);
 }
 
 #[test]
@@ -149,5 +170,35 @@ fn interpolated_ground_truth_stays_within_its_bound_of_the_exact_one() {
         let dr = a.rotation.angle_to(&b.rotation).to_degrees();
         assert!(dp <= interpolated.info.error_bound_m + 1e-9, "t = {t} ns: {dp} m > bound {}", interpolated.info.error_bound_m);
         assert!(dr <= interpolated.info.error_bound_deg + 1e-7, "t = {t} ns: {dr} deg > bound {}", interpolated.info.error_bound_deg);
+    }
+}
+
+#[test]
+fn ground_truth_follows_the_true_camera_imu_offset_not_the_calibrated_one() {
+    // The calibration reports 2 ms, the data carry 2 + 5 ms.
+    let dir = common::TempDir::new("gt-offset");
+    let text = common::small_scenario().replace("duration_s = 0.134", "duration_s = 1.0")
+        + "\n[imu]\nrate_hz = 400.0\ntimeshift_cam_imu_s = 0.002\nunmodelled_timeshift_s = 0.005\n";
+    let scenario = dir.write("s.toml", &text);
+    let loaded = isotherm::harness::scenario::HarnessScenario::load(&scenario).unwrap().loaded;
+    let out = dir.path().join("seq");
+    let options = isotherm_sim::generate::GenerateOptions { out: out.clone(), frames: Some(6), ..Default::default() };
+    isotherm_sim::generate::generate(&loaded, &options, &|_, _| {}).unwrap();
+    let mut sequence = isotherm_sequence::Sequence::open(&out).unwrap();
+    assert_eq!(sequence.calibration.cam0.timeshift_cam_imu, 0.002);
+    let stored = sequence.groundtruth_cam0.clone();
+    let exact = GroundTruth::from_sequence(&sequence).unwrap();
+    assert_eq!(exact.info.source, GroundTruthSource::Exact, "{:?}", exact.info.note);
+    for p in &stored {
+        assert!((exact.pose_at(p.timestamp_ns).unwrap().translation.vector - p.pose.translation.vector).norm() < 1e-6);
+    }
+    // Interpolating the IMU-rate body states (here forced by a cam0.tum the exact trajectory
+    // does not reproduce) shifts them by the true offset too.
+    sequence.groundtruth_cam0[0].pose.translation.vector.x += 1.0;
+    let body = GroundTruth::from_sequence(&sequence).unwrap();
+    assert_eq!(body.info.source, GroundTruthSource::InterpolatedBody);
+    for p in &stored[1..] {
+        let dp = (body.pose_at(p.timestamp_ns).unwrap().translation.vector - p.pose.translation.vector).norm();
+        assert!(dp <= body.info.error_bound_m + 1e-9, "{dp} m > bound {} m", body.info.error_bound_m);
     }
 }
