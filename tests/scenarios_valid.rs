@@ -6,20 +6,8 @@ use isotherm::harness::{run, sweep};
 use isotherm_sim::trajectory::Trajectory;
 use std::path::{Path, PathBuf};
 
-/// Built-in systems still being written on another branch. Until the harness knows one, its
-/// scenarios are checked with a stand-in command instead (everything else in them is checked
-/// as usual); once it lands, they load as they are and this list can go.
-const PENDING_SYSTEMS: &[&str] = &["trgs"];
-
 fn load(file: &Path) -> HarnessScenario {
-    let error = match HarnessScenario::load(file) {
-        Ok(scenario) => return scenario,
-        Err(e) => e.to_string(),
-    };
-    let pending = PENDING_SYSTEMS.iter().find(|s| error.contains(&format!("unknown system \"{s}\"")));
-    let Some(system) = pending else { panic!("{}: {error}", file.display()) };
-    let text = std::fs::read_to_string(file).unwrap().replace(&format!("system = \"{system}\""), "command = \"true\"");
-    HarnessScenario::from_text(file, text).unwrap_or_else(|e| panic!("{}: {e}", file.display()))
+    HarnessScenario::load(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()))
 }
 
 fn root() -> PathBuf {

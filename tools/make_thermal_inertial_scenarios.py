@@ -252,7 +252,9 @@ def stress_file(kind):
         text = text.replace(f"{table}\n", f"{table}\n{line}\n", 1)
     body = [f'name = "thermal-inertial-stress-{kind}"', "seed = 21", f"duration_s = {duration:.1f}", "", "[scene]", walk["scene"], ""]
     body += trajectory(walk, "medium") + [""] + [text]
-    body += ["[slam]", 'system = "trgs"', "time_limit_s = 3600.0", "", "[evaluation]", 'alignment = "se3"', "",
+    body += ["[slam]", 'system = "trgs"', "time_limit_s = 3600.0",
+             "# 320×256 block-averaged by 2 to TRGS-SLAM's working 160×128 (its default 4 is for 640×512).",
+             'set = ["input.downsample_factor=2"]', "", "[evaluation]", 'alignment = "se3"', "",
              "[criteria]", "ate_rmse_m = { success = 0.15, acceptable = 0.3 }",
              "scale_error_pct = { success = 5.0, acceptable = 10.0, optional = true }", "coverage_min = 0.8"]
     return kind, "\n".join(header + body) + "\n"

@@ -14,13 +14,13 @@
 //!   [`prediction`]s); the frame's control points are fitted with the map, FPN and biases
 //!   frozen; blur and rolling shutter are modelled ([`crate::microbolometer`], L rasters)
 //!   after `warmup.motion_model` keyframes, before that one sharp raster at mid-readout.
-//! - **Keyframes** ([`keyframe_decision`]): translation since the last keyframe above
+//! - **Keyframes** (`TrgsSlam::keyframe_decision`): translation since the last keyframe above
 //!   0.07 × median depth, or above 0.02 × median depth with an IoU of visible Gaussians below
 //!   0.90.
-//! - **Mapping** ([`mapping`]) on each keyframe, after back-projecting new Gaussians where the
+//! - **Mapping** (`trgs/mapping.rs`) on each keyframe, after back-projecting new Gaussians where the
 //!   map is open; refinement, view-diversity reset ([`view_diversity`]).
 //! - **Two-stage IMU loss** ([`imu_terms`]) and the **analytic IMU initialisation**
-//!   ([`imu_init`], applied by [`imu_stage`]) at `imu.init_time_s`, updated every
+//!   ([`imu_init`], applied by `trgs/imu_stage.rs`) at `imu.init_time_s`, updated every
 //!   `imu.update_period_s`; the scale and gravity alignment are applied to map and trajectory.
 //! - **Drift correction** ([`relocalisation`]).
 //!
@@ -93,6 +93,7 @@ struct KeyframeView {
 /// TRGS-SLAM.
 pub struct TrgsSlam {
     config: TrgsConfig,
+    full_camera: isotherm_sequence::CameraCalibration,
     camera: WorkingCamera,
     intrinsics: Intrinsics,
     undistorter: Undistorter,
@@ -166,6 +167,7 @@ impl TrgsSlam {
         let offsets = SensorOffsets::new(&offset_params(config), w * h, 0).map_err(invalid)?;
         Ok(Self {
             config: config.clone(),
+            full_camera: calibration.cam0.clone(),
             undistorter: Undistorter::new(&camera.calibration),
             camera,
             intrinsics,
@@ -546,6 +548,31 @@ impl System for TrgsSlam {
 }
 
 impl TrgsSlam {
+    /// Restored images at every `output.render_every`-th frame: the final map rendered sharp
+    /// (one raster at mid-readout), without FPN, in the raw grid at the sensor's full
+    /// resolution (the scorer compares them with the exact sharp radiance there).
+    fn restored_images(&self, spline: &UniformPoseSpline) -> Result<Vec<FrameRender>> {
+        let every = self.config.output.render_every;
+        if every == 0 {
+            return Ok(Vec::new());
+        }
+        let full = WorkingCamera::new(&self.full_camera, 1)?;
+        let tau_s = self.full_camera.thermal.tau_s;
+        let weights =
+            PixelWeights::new(&microbolometer_params(&self.config, &full, tau_s, 1), &UndistortionMap::from_calibration(&full.calibration))
+                .map_err(invalid)?;
+        let intrinsics = crate::frontend::undistort::intrinsics(&full.calibration);
+        let [w, h] = full.size();
+        let mut renders = Vec::new();
+        for &(index, _, first_row) in self.frame_times.iter().filter(|(i, _, _)| i % every == 0) {
+            let Ok(poses) = raster_poses(spline, &weights.schedule, first_row) else { continue };
+            let frame = FrameInput::<f32> { intrinsics, poses: &poses.camera_from_world, timestamp_ns: first_row, offsets: None };
+            let out = render(&self.config.backend, &self.map.map, &weights, &frame).map_err(invalid)?;
+            renders.push(FrameRender { frame_index: index, image: Image { width: w, height: h, data: out.clean } });
+        }
+        Ok(renders)
+    }
+
     fn outputs(self) -> Result<TrgsOutput> {
         let spline = self.spline.as_ref().ok_or_else(|| SlamError::Invalid("no frame was observed".into()))?;
         let trajectory: Vec<StampedPose> = self
@@ -558,22 +585,7 @@ impl TrgsSlam {
             .iter()
             .filter_map(|k| spline.pose(k.timestamp_ns).ok().map(|pose| StampedPose { timestamp_ns: k.timestamp_ns, pose }))
             .collect();
-        let mut renders = Vec::new();
-        let every = self.config.output.render_every;
-        if every > 0 {
-            for &(index, _, first_row) in self.frame_times.iter().filter(|(i, _, _)| i % every == 0) {
-                let Ok(poses) = raster_poses(spline, &self.sharp_weights.schedule, first_row) else { continue };
-                let frame = FrameInput::<f32> {
-                    intrinsics: self.intrinsics,
-                    poses: &poses.camera_from_world,
-                    timestamp_ns: first_row,
-                    offsets: None,
-                };
-                let out = render(&self.config.backend, &self.map.map, &self.sharp_weights, &frame).map_err(invalid)?;
-                let [w, h] = self.camera.size();
-                renders.push(FrameRender { frame_index: index, image: Image { width: w, height: h, data: out.clean } });
-            }
-        }
+        let renders = self.restored_images(spline)?;
         let last = self.frame_times.last().map_or(0, |f| f.2);
         let fpn_values = self.offsets.fpn.eval(last.clamp(self.offsets.fpn.start_ns, self.offsets.fpn.end_ns())).map_err(invalid)?;
         let [w, h] = self.camera.size();
