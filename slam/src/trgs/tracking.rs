@@ -10,7 +10,7 @@
 //! while the motion inside the frame (blur, rolling shutter) keeps its prediction.
 //! Levenberg–Marquardt on ½·mean_p ρ_Huber(n̂_p − y_p) + ½·ℓ_IMU, with the photometric
 //! Jacobian of the direct methods: each sharp raster's pixel q with rendered depth z moves by
-//! ∂q/∂ξ = ∂π/∂X·[I | −[X]×] under camera_from_world ← exp(ξ)·camera_from_world, so
+//! `∂q/∂ξ = ∂π/∂X·[I | −[X]×]` under camera_from_world ← exp(ξ)·camera_from_world, so
 //! ∂R_l(q)/∂ξ = −∇R_l(q)·∂q/∂ξ (central differences for ∇R_l, pixels with rendered opacity
 //! above ½ only); ξ = (−R_lᵀδ, −ε) for raster l's rotation R_l, and the raw pixels combine the
 //! rasters' Jacobians with the same weights and taps as their intensities. Steps stop when
