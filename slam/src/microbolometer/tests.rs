@@ -115,28 +115,8 @@ fn weights_integrate_linear_radiance_exactly_and_quadratic_radiance_at_second_or
 
 #[test]
 fn undistortion_of_a_calibrated_camera_inverts_radtan() {
-    let camera = isotherm_sequence::CameraCalibration {
-        camera_model: "pinhole".into(),
-        intrinsics: [180.0, 181.0, 79.5, 63.5],
-        distortion_model: "radtan".into(),
-        distortion_coeffs: [-0.08, 0.02, 0.0005, -0.0003],
-        resolution: [160, 128],
-        t_cam_imu: [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]],
-        timeshift_cam_imu: 0.0,
-        rostopic: "/cam0/image_raw".into(),
-        thermal: isotherm_sequence::ThermalCalibration {
-            tau_s: 0.008,
-            line_time_s: 27.8e-6,
-            pixel_time_s: 0.0,
-            frame_rate_hz: 30.0,
-            adc_bits: 14,
-            counts_per_radiance: 1.0,
-            counts_offset: 0.0,
-            radiometry: isotherm_sequence::Radiometry { r: 1.0, b: 1.0, f: 1.0, o: 0.0 },
-            netd_k: 0.05,
-            band_um: [8.0, 14.0],
-        },
-    };
+    let mut camera = crate::trajectory::test_support::calibration_with_intrinsics([180.0, 181.0, 79.5, 63.5], [160, 128]);
+    camera.distortion_coeffs = [-0.08, 0.02, 0.0005, -0.0003];
     let map = UndistortionMap::from_calibration(&camera);
     let [fx, fy, cx, cy] = camera.intrinsics;
     let [k1, k2, p1, p2] = camera.distortion_coeffs;

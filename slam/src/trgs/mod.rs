@@ -623,3 +623,42 @@ pub fn run(sequence: &Sequence, config: &TrgsConfig, progress: impl FnMut(usize,
     let system = TrgsSlam::new(&sequence.calibration, config)?;
     crate::system::run(sequence, system, config.max_frames, progress)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use isotherm_sequence::{FrameRecord, GrayImageU16};
+
+    fn calibration() -> Calibration {
+        let cam0 = crate::trajectory::test_support::calibration_with_intrinsics([60.0, 60.0, 31.5, 23.5], [64, 48]);
+        Calibration { cam0, imu0: None, depth0: None }
+    }
+
+    fn frame(index: usize, raw: &GrayImageU16) -> (FrameRecord, GrayImageU16) {
+        let t = index as i64 * 33_333_333 + 1_000_000;
+        (FrameRecord { index, timestamp_ns: t + 700_000, first_row_ns: t, line_time_ns: 27_800, nuc: false, filename: String::new() }, raw.clone())
+    }
+
+    #[test]
+    fn drift_correction_restores_the_pre_mapping_state_bit_for_bit() {
+        let config = TrgsConfig {
+            input: config::InputParams { downsample_factor: 1, ..Default::default() },
+            mapping: config::MappingParams { init_gaussians: 300, init_iterations: 20, ..Default::default() },
+            ..Default::default()
+        };
+        let mut slam = TrgsSlam::new(&calibration(), &config).unwrap();
+        let raw = GrayImageU16 { width: 64, height: 48, data: (0..64 * 48).map(|i| 8000 + ((i * 37) % 400) as u16).collect() };
+        let (record, image) = frame(0, &raw);
+        slam.observe(Frame { record: &record, raw: image, depth_m: None, imu: &[], read_ms: 0.0 }).unwrap();
+        let before = slam.mapping_snapshot();
+        slam.map_newest(15).unwrap();
+        let after = slam.mapping_snapshot();
+        assert_ne!(before.map, after.map, "mapping must change the map for the test to mean anything");
+        assert_ne!(before.offsets_adam, after.offsets_adam);
+        slam.restore_snapshot(before.clone());
+        assert_eq!(slam.mapping_snapshot(), before);
+        // And the restored system continues exactly as the original would have.
+        slam.map_newest(15).unwrap();
+        assert_eq!(slam.mapping_snapshot(), after);
+    }
+}
