@@ -150,8 +150,12 @@ pub fn write_common(dir: &Path, output: &SlamOutput) -> Result<()> {
     write_tum(&dir.join("trajectory.tum"), &output.trajectory)?;
     write_tum(&dir.join("keyframes.tum"), &output.keyframes)?;
     isotherm_slam::mapping::ply::write(&dir.join("map.ply"), &output.map).map_err(|e| HarnessError::Other(e.to_string()))?;
-    let renders = dir.join("renders");
-    std::fs::create_dir_all(&renders).map_err(|e| HarnessError::io(&renders, e))?;
+    write_renders(&dir.join("renders"), output)
+}
+
+/// Writes `output.renders` as `DIR/NNNNNN.exr`.
+pub fn write_renders(renders: &Path, output: &SlamOutput) -> Result<()> {
+    std::fs::create_dir_all(renders).map_err(|e| HarnessError::io(renders, e))?;
     for render in &output.renders {
         let image = &render.image;
         let exr = GrayImageF32 { width: image.width, height: image.height, data: image.data.clone() };

@@ -9,10 +9,13 @@
 //! - `timing.json`: per-stage medians, FPS, peak memory;
 //! - `imu.json`: every IMU initialisation and update (scale, gravity, biases), the refusals;
 //! - `fpn.exr`: the estimated pixel-wise FPN at the last frame (working grid);
-//! - `config.toml`: the configuration used.
+//! - `config.toml`: the configuration used;
+//! - with `--refine` (`refine.enabled`): `renders/` are the refined map's restored images,
+//!   `online/renders/` and `online/trajectory.tum` the online run's, and `refinement.json`
+//!   says how it went.
 
 use crate::error::{HarnessError, Result};
-use crate::slam_cli::{config_text, open_input, write_common, RunSummary, SlamOptions};
+use crate::slam_cli::{config_text, open_input, write_common, write_renders, RunSummary, SlamOptions};
 use isotherm_sequence::{atomic::StagingDir, records::write_tum, GrayImageF32};
 use isotherm_slam::trgs::{self, TrgsConfig, TrgsOutput};
 use std::fmt::Write as _;
@@ -61,6 +64,14 @@ pub fn write_outputs(dir: &Path, output: &TrgsOutput, config: &TrgsConfig) -> Re
     isotherm_sequence::atomic::write_file(&dir.join("frames.csv"), frames_csv(output).as_bytes())?;
     isotherm_sequence::atomic::write_file(&dir.join("timing.json"), &json(&output.timing)?)?;
     isotherm_sequence::atomic::write_file(&dir.join("imu.json"), &json(&output.imu)?)?;
+    if !output.renders_online.is_empty() {
+        let online = isotherm_slam::system::SlamOutput { renders: output.renders_online.clone(), ..Default::default() };
+        let dir_online = dir.join("online");
+        std::fs::create_dir_all(&dir_online).map_err(|e| HarnessError::io(&dir_online, e))?;
+        write_renders(&dir_online.join("renders"), &online)?;
+        write_tum(&dir_online.join("trajectory.tum"), &output.trajectory_online)?;
+        isotherm_sequence::atomic::write_file(&dir.join("refinement.json"), &json(&output.refinement)?)?;
+    }
     let fpn = GrayImageF32 { width: output.fpn.width, height: output.fpn.height, data: output.fpn.data.clone() };
     isotherm_sequence::image_io::write_exr(&dir.join("fpn.exr"), &fpn)?;
     let used = toml::to_string(config).map_err(|e| HarnessError::Other(e.to_string()))?;

@@ -55,6 +55,16 @@ fn sim3_ate_m(sequence: &Path, trajectory: &Path, json: &Path) -> f64 {
     v["score"]["ate"]["translation_m"]["rmse"].as_f64().unwrap_or_else(|| panic!("no ATE in {v}"))
 }
 
+/// PSNR of restored images against the sequence's exact sharp radiance, dB.
+fn restoration_psnr_db(sequence: &Path, out: &Path, renders: &Path) -> f64 {
+    let (ok, stdout, err) =
+        isotherm(&["score", "--sequence", s(sequence), "--estimate", s(&out.join("trajectory.tum")), "--renders", s(renders)]);
+    assert!(ok, "{err}");
+    let line = stdout.lines().find(|l| l.starts_with("renders:")).unwrap_or_else(|| panic!("no renders line: {stdout}"));
+    let psnr = line.split("PSNR").nth(1).and_then(|r| r.split_whitespace().next()).unwrap_or_else(|| panic!("{line}"));
+    psnr.parse().unwrap()
+}
+
 const BASE: [&str; 6] = ["--set", "input.downsample_factor=2", "--set", "mapping.init_iterations=300", "--set", "output.render_every=10"];
 
 #[test]
@@ -65,17 +75,36 @@ fn trgs_writes_every_output_tracks_within_the_bound_and_is_deterministic() {
     let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq), "--no-rosbag"]);
     assert!(ok, "{err}");
     let out = dir.path().join("out");
-    let mut args = vec!["slam", s(&seq), "--system", "trgs", "--out", s(&out)];
+    let mut args = vec!["slam", s(&seq), "--system", "trgs", "--refine", "--out", s(&out)];
     args.extend(BASE);
+    // A short refinement (official: 15 rasters, 15 000 steps of 10 frames on a GPU).
+    args.extend(["--set", "refine.iterations=300", "--set", "refine.num_rasters=5"]);
     let (ok, stdout, err) = isotherm(&args);
     assert!(ok, "{err}");
     assert!(stdout.contains("90 frames"), "{stdout}");
-    for file in ["trajectory.tum", "keyframes.tum", "map.ply", "frames.csv", "timing.json", "imu.json", "fpn.exr", "config.toml"] {
+    for file in [
+        "trajectory.tum",
+        "keyframes.tum",
+        "map.ply",
+        "frames.csv",
+        "timing.json",
+        "imu.json",
+        "fpn.exr",
+        "config.toml",
+        "refinement.json",
+        "online/trajectory.tum",
+    ] {
         assert!(out.join(file).is_file(), "{file} missing");
     }
     let poses = std::fs::read_to_string(out.join("trajectory.tum")).unwrap().lines().filter(|l| !l.starts_with('#')).count();
     assert_eq!(poses, 90);
     assert_eq!(std::fs::read_dir(out.join("renders")).unwrap().count(), 9);
+    assert_eq!(std::fs::read_dir(out.join("online/renders")).unwrap().count(), 9);
+    // Restoration against the exact sharp radiance: the refinement must improve it (measured
+    // 25.35 → 27.15 dB PSNR, SSIM 0.886 → 0.923).
+    let online = restoration_psnr_db(&seq, &out, &out.join("online/renders"));
+    let refined = restoration_psnr_db(&seq, &out, &out.join("renders"));
+    assert!(refined > online + 0.5, "refinement: PSNR {online:.2} → {refined:.2} dB");
     let frames = std::fs::read_to_string(out.join("frames.csv")).unwrap();
     let lost = frames.lines().skip(1).filter(|l| l.split(',').nth(6) == Some("1")).count();
     let keyframes = frames.lines().skip(1).filter(|l| l.split(',').nth(7) == Some("1")).count();
@@ -86,8 +115,10 @@ fn trgs_writes_every_output_tracks_within_the_bound_and_is_deterministic() {
     }
     // Measured 2.1 cm over the 2.0 m path (2026-12-15, 2-core VM); the bound leaves room for
     // other CPUs' rounding of the same deterministic computation.
-    let ate = sim3_ate_m(&seq, &out.join("trajectory.tum"), &dir.path().join("score.json"));
-    assert!(ate < 0.04, "Sim(3) ATE {ate} m");
+    for trajectory in ["online/trajectory.tum", "trajectory.tum"] {
+        let ate = sim3_ate_m(&seq, &out.join(trajectory), &dir.path().join("score.json"));
+        assert!(ate < 0.04, "{trajectory}: Sim(3) ATE {ate} m");
+    }
 
     // The first 20 frames with one and with two threads: byte-identical outputs.
     let short = |threads: &str, name: &str| {

@@ -18,6 +18,10 @@ pub struct SlamArgs {
     /// The system: pi-eat (thermal + depth) or trgs (thermal + IMU).
     #[arg(long, value_enum, default_value = "pi-eat")]
     system: SystemChoice,
+    /// TRGS-SLAM: run the offline refinement after the online run (`refine.enabled = true`;
+    /// see `isotherm_slam::trgs::config::RefineParams`).
+    #[arg(long)]
+    refine: bool,
     /// Configuration TOML (every key optional; see `isotherm_slam::pi_eat::PiEatConfig` or
     /// `isotherm_slam::trgs::TrgsConfig`).
     #[arg(long)]
@@ -48,9 +52,14 @@ pub struct SlamArgs {
 impl SlamArgs {
     pub fn run(self) -> Result<()> {
         let topics = BagTopics { thermal: self.thermal_topic, depth: self.depth_topic, imu: self.imu_topic };
+        anyhow::ensure!(!self.refine || self.system == SystemChoice::Trgs, "--refine goes with --system trgs");
+        let mut set = self.set;
+        if self.refine {
+            set.push("refine.enabled=true".into());
+        }
         let options = SlamOptions {
             config: self.config,
-            set: self.set,
+            set,
             force: self.force,
             trajectory: self.trajectory,
             calibration: self.calibration,

@@ -319,3 +319,19 @@ impl<'a> Table<'a> {
         body
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_built_in_system_brings_its_own_switches_after_the_full_system() {
+        let trgs = default_variants("trgs");
+        assert_eq!(trgs.len(), 1 + isotherm_slam::trgs::ABLATION_SWITCHES.len());
+        assert_eq!(trgs[0].name, "full");
+        assert!(trgs.iter().any(|v| v.set == ["ablation.motion_model=false"]));
+        let pi_eat = default_variants("pi-eat");
+        assert_eq!(pi_eat.len(), 1 + isotherm_slam::pi_eat::ABLATION_SWITCHES.len());
+        assert!(pi_eat.iter().any(|v| v.set == ["ablation.ge_klt=false"]));
+    }
+}

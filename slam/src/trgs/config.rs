@@ -312,6 +312,49 @@ impl Default for WarmupParams {
     }
 }
 
+/// Offline refinement (TRGS-SLAM §5, the official `refine.py` and `run_refine.sh`): after the
+/// online run, every frame (not only keyframes) at full resolution, more rasters over a longer
+/// integration window, the accelerometer weighted up, gravity learned, biases frozen (no bias
+/// loss), and the global opacity reset of 3DGS every `opacity_reset_every` steps.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RefineParams {
+    /// Run it (`isotherm slam --system trgs --refine`). Every frame's full-resolution image is
+    /// kept in memory for it (4 bytes per pixel per frame).
+    pub enabled: bool,
+    /// Steps, one frame each (official: 15 000 steps of 10 frames, on a GPU).
+    pub iterations: usize,
+    /// Rasters per render (official: 15).
+    pub num_rasters: usize,
+    /// Integration window, s (official: 40 ms).
+    pub integration_window_s: f64,
+    /// Accelerometer weight (official: 1e-2).
+    pub accel_weight: f64,
+    /// Adam rate of the gravity direction, rad (official `gravity_dir_lr`).
+    pub gravity_lr: f64,
+    /// Opacities clamped to at most 0.01 every this many steps (3DGS: 3000).
+    pub opacity_reset_every: usize,
+    /// The Gaussians' and control points' Adam rates are multiplied by this (the official
+    /// refinement decays the means' rate to 1e-3 of its start; its optimisers continue from the
+    /// online run's state, whereas here they start afresh, whose first steps are full-size).
+    pub lr_factor: f64,
+}
+
+impl Default for RefineParams {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            iterations: 1000,
+            num_rasters: 15,
+            integration_window_s: 40e-3,
+            accel_weight: 1e-2,
+            gravity_lr: 1e-4,
+            opacity_reset_every: 3000,
+            lr_factor: 0.1,
+        }
+    }
+}
+
 /// What is written besides the trajectory.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -352,6 +395,8 @@ pub struct TrgsConfig {
     pub warmup: WarmupParams,
     /// Ablation switches.
     pub ablation: Ablation,
+    /// Offline refinement.
+    pub refine: RefineParams,
     /// Outputs.
     pub output: OutputParams,
 }
@@ -414,6 +459,11 @@ impl TrgsConfig {
         check(u.init_time_s > 0.0 && u.update_period_s > 0.0, "imu.init_time_s", "init_time_s and update_period_s must be > 0")?;
         check(u.noise_factor > 0.0, "imu.noise_factor", "must be > 0")?;
         check(u.window_samples >= 1, "imu.window_samples", "must be >= 1")?;
+        let f = &self.refine;
+        check(f.num_rasters >= 1, "refine.num_rasters", "must be >= 1")?;
+        check(f.integration_window_s > 0.0 && f.integration_window_s.is_finite(), "refine.integration_window_s", "must be > 0")?;
+        check(f.opacity_reset_every >= 1, "refine.opacity_reset_every", "must be >= 1")?;
+        check(f.lr_factor > 0.0 && f.lr_factor.is_finite(), "refine.lr_factor", "must be > 0")?;
         Ok(())
     }
 }

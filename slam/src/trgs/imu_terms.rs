@@ -41,6 +41,8 @@ pub struct ImuGradients {
     pub gyro_bias: Vector3<f64>,
     /// ∂ℓ/∂ accelerometer bias.
     pub accel_bias: Vector3<f64>,
+    /// ∂ℓ/∂ the 2-dof gravity-direction perturbation (`GravityDirection::perturbed`).
+    pub gravity: [f64; 2],
     /// Samples used.
     pub samples: usize,
 }
@@ -58,7 +60,7 @@ impl ImuContext<'_> {
     /// Adds ∂ℓ/∂ control points into `out`; returns the loss and the bias gradients.
     pub fn accumulate_gradients(&self, spline: &UniformPoseSpline, out: &mut ControlPointGradients) -> ImuGradients {
         let n = self.used(spline).count();
-        let mut g = ImuGradients { loss: 0.0, gyro_bias: Vector3::zeros(), accel_bias: Vector3::zeros(), samples: n };
+        let mut g = ImuGradients { loss: 0.0, gyro_bias: Vector3::zeros(), accel_bias: Vector3::zeros(), gravity: [0.0; 2], samples: n };
         if n == 0 {
             return g;
         }
@@ -80,6 +82,9 @@ impl ImuContext<'_> {
             g.gyro_bias += r.gyro_wrt_gyro_bias.transpose() * dg;
             if wa > 0.0 {
                 g.accel_bias += r.accel_wrt_accel_bias.transpose() * da;
+                let dgrav = r.accel_wrt_gravity.transpose() * da;
+                g.gravity[0] += dgrav[0];
+                g.gravity[1] += dgrav[1];
             }
         }
         g

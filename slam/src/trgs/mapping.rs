@@ -91,6 +91,7 @@ impl TrgsSlam {
     fn mapping_step(&mut self, target: Target, window_start: usize, imu_span: (i64, i64)) -> Result<f64> {
         let Some(spline) = self.spline.as_ref() else { return Ok(0.0) };
         let kf: &Keyframe = &self.keyframes[target.keyframe];
+        let first_row_ns = kf.first_row_ns;
         let weights = self.weights();
         let poses = raster_poses(spline, &weights.schedule, kf.first_row_ns).map_err(invalid)?;
         let frame = FrameInput {
@@ -139,8 +140,11 @@ impl TrgsSlam {
                 }
             }
         }
-        // Biases (after the IMU initialisation).
-        if let (Some(g), true) = (imu_grads, self.imu_initialised) {
+        if self.refining {
+            self.refinement_extras(imu_grads.as_ref());
+        }
+        // Biases (after the IMU initialisation; frozen in the refinement: no bias loss).
+        if let (Some(g), true, false) = (imu_grads, self.imu_initialised, self.refining) {
             let b = &mut self.biases;
             let mut values = [b.gyro_rad_s.x, b.gyro_rad_s.y, b.gyro_rad_s.z, b.accel_m_s2.x, b.accel_m_s2.y, b.accel_m_s2.z];
             let grads6 = [g.gyro_bias.x, g.gyro_bias.y, g.gyro_bias.z, g.accel_bias.x, g.accel_bias.y, g.accel_bias.z];
@@ -149,7 +153,7 @@ impl TrgsSlam {
             b.accel_m_s2 = Vector3::new(values[3], values[4], values[5]);
         }
         // FPN (pixel-wise unless ablated) and the intensity spline.
-        let reg = fpn_mean_regulariser(&self.offsets.fpn, &[kf.first_row_ns], FPN_MEAN_WEIGHT).map_err(invalid)?;
+        let reg = fpn_mean_regulariser(&self.offsets.fpn, &[first_row_ns], FPN_MEAN_WEIGHT).map_err(invalid)?;
         let n_fpn = self.offsets.fpn.control_points.len();
         let mut offset_grads: Vec<f64> = Vec::with_capacity(n_fpn + self.offsets.intensity.control_points.len());
         let pixel_fpn = self.config.ablation.pixel_fpn;
@@ -172,6 +176,21 @@ impl TrgsSlam {
             self.refinements.push(report);
         }
         Ok(loss.value)
+    }
+
+    /// The refinement's additions to a step: gravity learned, the periodic global opacity reset.
+    fn refinement_extras(&mut self, imu: Option<&super::imu_terms::ImuGradients>) {
+        if let (Some(g), true) = (imu, self.imu_initialised) {
+            let mut delta = [0.0; 2];
+            self.gravity_adam.step(&mut delta, &g.gravity, &[self.config.refine.gravity_lr; 2]);
+            self.imu_state.gravity = self.imu_state.gravity.perturbed(&delta);
+        }
+        self.refine_steps += 1;
+        if self.refine_steps.is_multiple_of(self.config.refine.opacity_reset_every) {
+            let ceiling = crate::raster::gaussians::logit(0.01) as f32;
+            self.map.map.opacity_logits.iter_mut().for_each(|o| *o = o.min(ceiling));
+            self.map.adam.reset();
+        }
     }
 
     /// The IMU loss over samples in [from_ns, to_ns] (camera clock), if an IMU is present and

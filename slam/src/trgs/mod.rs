@@ -36,6 +36,7 @@ pub mod map;
 mod mapping;
 pub mod outputs;
 pub mod prediction;
+mod refine;
 pub mod relocalisation;
 pub mod tracking;
 pub mod view_diversity;
@@ -126,6 +127,10 @@ pub struct TrgsSlam {
     frame_times: Vec<(usize, i64, i64)>,
     logs: Vec<TrgsFrameLog>,
     render_ms: Vec<f64>,
+    refine_frames: Vec<Keyframe>,
+    refining: bool,
+    refine_steps: usize,
+    gravity_adam: ScalarAdam,
     init_ms: f64,
     imu_init_ms: f64,
     started: Instant,
@@ -200,6 +205,10 @@ impl TrgsSlam {
             frame_times: Vec::new(),
             logs: Vec::new(),
             render_ms: Vec::new(),
+            refine_frames: Vec::new(),
+            refining: false,
+            refine_steps: 0,
+            gravity_adam: ScalarAdam::default(),
             init_ms: 0.0,
             imu_init_ms: 0.0,
             started: Instant::now(),
@@ -514,6 +523,17 @@ impl System for TrgsSlam {
         self.imu.extend_from_slice(frame.imu);
         let observed = self.observation(&frame);
         let record = frame.record;
+        if self.config.refine.enabled {
+            let full = input::downsample(&frame.raw, 1);
+            let observed = self.scaling.map_or_else(Vec::new, |s| s.apply(&full));
+            self.refine_frames.push(Keyframe {
+                frame_index: record.index,
+                timestamp_ns: record.timestamp_ns,
+                first_row_ns: record.first_row_ns,
+                observed,
+                visible_ids: Vec::new(),
+            });
+        }
         self.frame_times.push((record.index, record.timestamp_ns, record.first_row_ns));
         if let Some(s) = self.spline.as_mut() {
             s.extend_to(record.first_row_ns).map_err(invalid)?;
@@ -573,7 +593,20 @@ impl TrgsSlam {
         Ok(renders)
     }
 
-    fn outputs(self) -> Result<TrgsOutput> {
+    fn outputs(mut self) -> Result<TrgsOutput> {
+        let (renders_online, trajectory_online, refinement) = match self.config.refine.enabled {
+            true => {
+                let spline = self.spline.clone().ok_or_else(|| SlamError::Invalid("no frame was observed".into()))?;
+                let online = self.restored_images(&spline)?;
+                let trajectory = self
+                    .frame_times
+                    .iter()
+                    .filter_map(|&(_, t, _)| spline.pose(t).ok().map(|pose| StampedPose { timestamp_ns: t, pose }))
+                    .collect();
+                (online, trajectory, Some(self.refine()?))
+            }
+            false => (Vec::new(), Vec::new(), None),
+        };
         let spline = self.spline.as_ref().ok_or_else(|| SlamError::Invalid("no frame was observed".into()))?;
         let trajectory: Vec<StampedPose> = self
             .frame_times
@@ -614,6 +647,9 @@ impl TrgsSlam {
             timing,
             imu,
             fpn: Image { width: w, height: h, data: fpn_values },
+            renders_online,
+            trajectory_online,
+            refinement,
         })
     }
 }
@@ -636,7 +672,10 @@ mod tests {
 
     fn frame(index: usize, raw: &GrayImageU16) -> (FrameRecord, GrayImageU16) {
         let t = index as i64 * 33_333_333 + 1_000_000;
-        (FrameRecord { index, timestamp_ns: t + 700_000, first_row_ns: t, line_time_ns: 27_800, nuc: false, filename: String::new() }, raw.clone())
+        (
+            FrameRecord { index, timestamp_ns: t + 700_000, first_row_ns: t, line_time_ns: 27_800, nuc: false, filename: String::new() },
+            raw.clone(),
+        )
     }
 
     #[test]

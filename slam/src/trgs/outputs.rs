@@ -115,6 +115,25 @@ pub struct TrgsOutput {
     pub imu: ImuEstimates,
     /// The pixel-wise FPN at the last frame (working grid, scaled-count units).
     pub fpn: Image<f32>,
+    /// With refinement: the restored images of the online map (before refinement).
+    pub renders_online: Vec<crate::system::FrameRender>,
+    /// With refinement: the online trajectory (before refinement).
+    pub trajectory_online: Vec<isotherm_sequence::StampedPose>,
+    /// With refinement: how it went.
+    pub refinement: Option<RefinementReport>,
+}
+
+/// What the offline refinement did.
+#[derive(Debug, Clone, Copy, Serialize, Default, PartialEq)]
+pub struct RefinementReport {
+    /// Frames optimised.
+    pub frames: usize,
+    /// Steps.
+    pub iterations: usize,
+    /// L1 loss of the last step.
+    pub final_loss: f64,
+    /// Wall time, s.
+    pub duration_s: f64,
 }
 
 /// Median of a list (0 when empty).
