@@ -221,11 +221,6 @@ pub fn bench(sequence_dir: &Path, options: &SlamOptions, runs: usize) -> Result<
             pi_eat::run(&sequence, &config, |_, _| {}).map_err(|e| HarnessError::Other(format!("{}: {e}", sequence_dir.display())))?;
         timings.push(output.timing);
     }
-    let median = |f: Field| {
-        let mut v: Vec<f64> = timings.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        (v[v.len() / 2], v.iter().map(|x| format!("{x:.1}")).collect::<Vec<_>>().join(", "))
-    };
     let rows: [(&str, Field); 13] = [
         ("loading + undistortion (ms/frame)", &|t| t.load_ms),
         ("preprocessing: S-B, CLAHE, bilateral (ms/frame)", &|t| t.preprocessing_ms),
@@ -242,10 +237,22 @@ pub fn bench(sequence_dir: &Path, options: &SlamOptions, runs: usize) -> Result<
         ("peak memory (MiB)", &|t| t.peak_memory_mib),
     ];
     let frames = timings.first().map_or(0, |t| t.frames);
-    let mut out = format!("| component ({frames} frames, median of {runs}) | median | runs |\n|---|---|---|\n");
-    for (name, f) in rows {
-        let (m, all) = median(f);
-        let _ = writeln!(out, "| {name} | {m:.1} | {all} |");
-    }
-    Ok(out)
+    Ok(median_table(&format!("component ({frames} frames, median of {runs})"), &timings, &rows))
 }
+
+/// A labelled column of a per-run record.
+pub type Row<'a, T> = (&'a str, &'a dyn Fn(&T) -> f64);
+
+/// A Markdown table of each row's median over `runs` (one value per run) and every run's value.
+pub fn median_table<T>(title: &str, runs: &[T], rows: &[Row<T>]) -> String {
+    let mut out = format!("| {title} | median | runs |\n|---|---|---|\n");
+    for (name, f) in rows {
+        let mut v: Vec<f64> = runs.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        let all = v.iter().map(|x| format!("{x:.1}")).collect::<Vec<_>>().join(", ");
+        let median = v.get(v.len() / 2).copied().unwrap_or(f64::NAN);
+        let _ = writeln!(out, "| {name} | {median:.1} | {all} |");
+    }
+    out
+}
+

@@ -15,7 +15,7 @@
 //!   says how it went.
 
 use crate::error::{HarnessError, Result};
-use crate::slam_cli::{config_text, open_input, write_common, write_renders, RunSummary, SlamOptions};
+use crate::slam_cli::{config_text, median_table, open_input, write_common, write_renders, RunSummary, SlamOptions};
 use isotherm_sequence::{atomic::StagingDir, records::write_tum, GrayImageF32};
 use isotherm_slam::trgs::{self, TrgsConfig, TrgsOutput};
 use std::fmt::Write as _;
@@ -127,12 +127,5 @@ pub fn bench(sequence_dir: &Path, options: &SlamOptions, runs: usize) -> Result<
         ("peak memory (MiB)", &|t| t.peak_memory_mib),
     ];
     let frames = timings.first().map_or(0, |t| t.frames);
-    let mut out = format!("| TRGS-SLAM stage ({frames} frames, median of {runs}) | median | runs |\n|---|---|---|\n");
-    for (name, f) in rows {
-        let mut v: Vec<f64> = timings.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        let all = v.iter().map(|x| format!("{x:.1}")).collect::<Vec<_>>().join(", ");
-        let _ = writeln!(out, "| {name} | {:.1} | {all} |", v[v.len() / 2]);
-    }
-    Ok(out)
+    Ok(median_table(&format!("TRGS-SLAM stage ({frames} frames, median of {runs})"), &timings, &rows))
 }
