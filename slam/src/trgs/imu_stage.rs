@@ -13,6 +13,34 @@ use crate::trajectory::GravityDirection;
 use crate::Result;
 use std::time::Instant;
 
+/// Bounds outside which an initialisation is refused as implausible: the visual trajectory,
+/// not the IMU, is then at fault (tracking lost). Scale: metres per map unit (the map starts
+/// at one unit of depth); biases: far beyond any MEMS turn-on bias.
+const SCALE_RANGE: (f64, f64) = (1e-2, 1e2);
+/// rad/s.
+const MAX_GYRO_BIAS_RAD_S: f64 = 0.1;
+/// m/s².
+const MAX_ACCEL_BIAS_M_S2: f64 = 1.0;
+/// RMS of gyroscope − spline rate after the bias, rad/s: above it, the visual rotation
+/// disagrees with the gyroscope.
+const MAX_GYRO_RESIDUAL_RAD_S: f64 = 0.05;
+
+fn plausible(init: super::ImuInitialisation) -> std::result::Result<super::ImuInitialisation, String> {
+    let b = &init.biases;
+    let reason = if !(init.scale >= SCALE_RANGE.0 && init.scale <= SCALE_RANGE.1) {
+        Some(format!("implausible scale {:.3e} (outside [{:e}, {:e}] m per map unit)", init.scale, SCALE_RANGE.0, SCALE_RANGE.1))
+    } else if !(b.gyro_rad_s.norm() <= MAX_GYRO_BIAS_RAD_S) {
+        Some(format!("implausible gyroscope bias {:.3} rad/s", b.gyro_rad_s.norm()))
+    } else if !(b.accel_m_s2.norm() <= MAX_ACCEL_BIAS_M_S2) {
+        Some(format!("implausible accelerometer bias {:.3} m/s²", b.accel_m_s2.norm()))
+    } else if !(init.gyro_rms_residual_rad_s <= MAX_GYRO_RESIDUAL_RAD_S) {
+        Some(format!("the visual rotation disagrees with the gyroscope (RMS {:.3} rad/s)", init.gyro_rms_residual_rad_s))
+    } else {
+        None
+    };
+    reason.map_or(Ok(init), Err)
+}
+
 impl TrgsSlam {
     /// Runs the IMU initialisation or update if it is due at `timestamp_ns`.
     pub(super) fn imu_step(&mut self, timestamp_ns: i64) -> Result<()> {
@@ -33,7 +61,7 @@ impl TrgsSlam {
         let (lo, hi) = (spline.start_ns() + 2 * spline.knot_interval_ns(), timestamp_ns - 2 * spline.knot_interval_ns());
         let samples: Vec<_> = self.imu.iter().filter(|s| s.timestamp_ns - shift >= lo && s.timestamp_ns - shift <= hi).copied().collect();
         let options = super::ImuInitOptions { window_samples: self.config.imu.window_samples, ..Default::default() };
-        let result = super::initialise(spline, &samples, &self.extrinsics, &noise, &options);
+        let result = super::initialise(spline, &samples, &self.extrinsics, &noise, &options).map_err(|e| e.to_string()).and_then(plausible);
         match result {
             Ok(init) => {
                 let alignment = init.world_alignment();

@@ -368,10 +368,14 @@ impl TrgsSlam {
         )
         .map_err(invalid)?;
         let render_ms = render_start.elapsed().as_secs_f64() * 1e3;
+        let predicted = spline.clone();
         let mut spline = spline.clone();
         let report = tracking::track(&mut spline, first_free, &input, &self.config.tracking)?;
         self.render_ms.push(render_ms);
-        self.spline = Some(spline);
+        let lost = !(report.mean_abs_residual <= self.config.tracking.lost_residual) || !spline_is_finite(&spline);
+        // A lost frame keeps the prediction (gyro- or IMU-integrated): its tracked correction
+        // is not trusted, and it makes no keyframe (which would write the wrong pose into the map).
+        self.spline = Some(if lost { predicted } else { spline });
         let pose = self.spline.as_ref().map(|s| s.pose(record.timestamp_ns)).transpose().map_err(invalid)?.unwrap_or_default();
         self.tracked.push(StampedPose { timestamp_ns: record.timestamp_ns, pose });
         Ok(TrgsFrameLog {
@@ -381,7 +385,7 @@ impl TrgsSlam {
             converged: report.converged,
             residual: report.mean_abs_residual,
             covered: report.covered_fraction,
-            lost: report.mean_abs_residual > self.config.tracking.lost_residual,
+            lost,
             motion_model: self.motion_active,
             imu_initialised: self.imu_initialised,
             tracking_ms: start.elapsed().as_secs_f64() * 1e3,
@@ -504,6 +508,11 @@ impl TrgsSlam {
     }
 }
 
+/// Every control point finite.
+fn spline_is_finite(spline: &UniformPoseSpline) -> bool {
+    spline.control_points().iter().all(|c| c.position_m.iter().all(|v| v.is_finite()) && c.rotation.matrix().iter().all(|v| v.is_finite()))
+}
+
 fn offset_params(config: &TrgsConfig) -> OffsetParams {
     OffsetParams {
         pixelwise_knot_interval_s: config.renderer.fpn_knot_s,
@@ -552,7 +561,8 @@ impl System for TrgsSlam {
             return Ok(());
         }
         let mut log = self.track_frame(&frame, &observed)?;
-        if let Some(decision) = self.keyframe_decision(record.first_row_ns, record.timestamp_ns)? {
+        let decision = if log.lost { None } else { self.keyframe_decision(record.first_row_ns, record.timestamp_ns)? };
+        if let Some(decision) = decision {
             self.insert_keyframe(&frame, observed, decision, &mut log)?;
         }
         self.imu_step(record.timestamp_ns)?;
@@ -612,6 +622,7 @@ impl TrgsSlam {
             .frame_times
             .iter()
             .filter_map(|&(_, t, _)| spline.pose(t).ok().map(|pose| StampedPose { timestamp_ns: t, pose }))
+            .filter(|p| p.pose.translation.vector.iter().chain(p.pose.rotation.coords.iter()).all(|v| v.is_finite()))
             .collect();
         let keyframes = self
             .keyframes
