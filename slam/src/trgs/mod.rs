@@ -303,7 +303,13 @@ impl TrgsSlam {
             spline.extend_to(end).map_err(invalid)?;
             return Ok(());
         }
-        let (before, from) = (self.tracked[self.tracked.len() - 2], self.tracked[self.tracked.len() - 1]);
+        let (mut before, from) = (self.tracked[self.tracked.len() - 2], self.tracked[self.tracked.len() - 1]);
+        if self.logs.last().is_some_and(|l| l.lost) {
+            // After a lost frame the velocity of the last two poses is not trusted: hold the
+            // position (the rotation still follows the gyroscope). Measured on the dropped-frames
+            // walk: extrapolating lost poses at constant velocity ran off to 1e25 m.
+            before = from;
+        }
         let use_gyro = self.noise.is_some() && (self.imu_initialised || self.config.ablation.gyro_before_init);
         let input = prediction::PredictionInput {
             samples: &self.imu,
