@@ -255,4 +255,3 @@ pub fn median_table<T>(title: &str, runs: &[T], rows: &[Row<T>]) -> String {
     }
     out
 }
-
