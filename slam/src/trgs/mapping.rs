@@ -104,7 +104,7 @@ impl TrgsSlam {
         let loss = l1_loss(&out.image, &kf.observed).map_err(invalid)?;
         let scale = target.weight as f32;
         let grad_image: Vec<f32> = loss.grad.iter().map(|g| g * scale).collect();
-        let mut grads = backward(&self.config.backend, &self.map.map, weights, &frame, &out, &grad_image).map_err(invalid)?;
+        let grads = backward(&self.config.backend, &self.map.map, weights, &frame, &out, &grad_image).map_err(invalid)?;
         let mid = out.rasters.len() / 2;
         let camera_from_world = poses.camera_from_world[mid];
         let visible = out.rasters[mid].state.visible.clone();
@@ -167,7 +167,6 @@ impl TrgsSlam {
         for (dst, v) in self.offsets.fpn.control_points.iter_mut().chain(self.offsets.intensity.control_points.iter_mut()).zip(values) {
             *dst = v as f32;
         }
-        grads.map = crate::GaussianMap::new();
         self.mapping_steps += 1;
         if self.mapping_steps.is_multiple_of(self.config.mapping.refine_every) {
             let reset = (self.config.ablation.opacity_reset && self.keyframes.len() >= self.config.warmup.opacity_reset)

@@ -360,24 +360,10 @@ impl TrgsSlam {
             first_row_ns: record.first_row_ns,
             imu,
         };
-        let render_start = Instant::now();
-        let _probe = render(
-            &input.backend,
-            input.map,
-            input.weights,
-            &FrameInput {
-                intrinsics: input.intrinsics,
-                poses: &raster_poses(spline, &input.weights.schedule, record.first_row_ns).map_err(invalid)?.camera_from_world,
-                timestamp_ns: record.first_row_ns,
-                offsets: input.offsets,
-            },
-        )
-        .map_err(invalid)?;
-        let render_ms = render_start.elapsed().as_secs_f64() * 1e3;
         let predicted = spline.clone();
         let mut spline = spline.clone();
         let report = tracking::track(&mut spline, first_free, &input, &self.config.tracking)?;
-        self.render_ms.push(render_ms);
+        self.render_ms.push(report.first_render_ms);
         let lost = !(report.mean_abs_residual <= self.config.tracking.lost_residual) || !spline_is_finite(&spline);
         // A lost frame keeps the prediction (gyro- or IMU-integrated): its tracked correction
         // is not trusted, and it makes no keyframe (which would write the wrong pose into the map).

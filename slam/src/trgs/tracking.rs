@@ -64,6 +64,8 @@ pub struct TrackingReport {
     pub position_correction: f64,
     /// Total |ε| applied, rad.
     pub rotation_correction_rad: f64,
+    /// Time of the first render (at the prediction), ms.
+    pub first_render_ms: f64,
 }
 
 fn render_frame(
@@ -219,8 +221,10 @@ pub fn track(
     params: &TrackingParams,
 ) -> crate::Result<TrackingReport> {
     let mut report = TrackingReport::default();
+    let render_start = std::time::Instant::now();
     let (mut out, mut rotations) = render_frame(spline, input)?;
-    let (mut photo, mut mean_abs) = photometric_cost(&out.image, input.observed, params.huber);
+    report.first_render_ms = render_start.elapsed().as_secs_f64() * 1e3;
+    let (photo, mut mean_abs) = photometric_cost(&out.image, input.observed, params.huber);
     let mut cost = photo + imu_cost(spline, &input.imu);
     let mut damping = params.damping;
     let mut rejected = 0;
@@ -252,7 +256,7 @@ pub fn track(
             continue;
         }
         damping = (damping / 3.0).max(1e-7);
-        (out, rotations, photo, mean_abs, cost) = (new_out, new_rotations, new_photo, new_abs, new_cost);
+        (out, rotations, mean_abs, cost) = (new_out, new_rotations, new_abs, new_cost);
         report.iterations += 1;
         let (rot, pos) = (Vector3::new(step[0], step[1], step[2]).norm(), Vector3::new(step[3], step[4], step[5]).norm());
         report.rotation_correction_rad += rot;
@@ -262,7 +266,6 @@ pub fn track(
             break;
         }
     }
-    let _ = photo;
     report.mean_abs_residual = mean_abs;
     Ok(report)
 }
