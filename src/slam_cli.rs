@@ -122,11 +122,11 @@ pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
 }
 
 fn frames_csv(output: &PiEatOutput) -> String {
-    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians\n");
+    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians,gap_frames\n");
     for f in &output.frames {
         let _ = writeln!(
             text,
-            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{}",
+            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{},{:.2}",
             f.frame,
             f.timestamp_ns,
             f.inliers,
@@ -138,7 +138,8 @@ fn frames_csv(output: &PiEatOutput) -> String {
             f.first_jump_m,
             f.first_jump_deg,
             u8::from(f.keyframe),
-            f.gaussians
+            f.gaussians,
+            f.gap_frames
         );
     }
     text

@@ -207,3 +207,75 @@ fn slam_reads_the_ros2_bag_as_it_reads_the_folder() {
     assert!(!ok && err.contains("rec.mcap"), "{err}");
     assert!(!o3.exists());
 }
+
+/// A 0.5 s shutter correction mid-orbit: 15 frames frozen and skipped, 0.35 m travelled meanwhile.
+const GAP_SCENARIO: &str = r#"
+name = "slam-gap"
+seed = 7
+duration_s = 3.0
+
+[scene]
+file = "builtin:office"
+
+[trajectory]
+speed = "medium"
+
+[trajectory.orbit]
+center_m = [0.0, 0.0, 0.9]
+radius_m = 2.2
+height_m = 1.5
+period_s = 20.0
+phase_deg = -90.0
+
+[trajectory.handheld]
+translation_rms_m = 0.006
+rotation_rms_deg = 0.6
+bandwidth_hz = 2.5
+
+[camera]
+rate_hz = 30.0
+width = 320
+height = 256
+hfov_deg = 50.0
+
+[camera.nuc]
+enabled = true
+interval_s = 1.5
+drift_threshold_k = 0.0
+freeze_s = 0.5
+
+[depth]
+enabled = true
+"#;
+
+#[test]
+fn tracking_predicts_across_a_half_second_nuc_freeze() {
+    let dir = TempDir::new("slam-gap");
+    let scenario = dir.write("gap.toml", GAP_SCENARIO);
+    let seq = dir.path().join("seq");
+    let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq), "--no-rosbag", "--no-ground-truth-images"]);
+    assert!(ok, "{err}");
+    let frames = std::fs::read_to_string(seq.join("cam0/frames.csv")).unwrap();
+    let frozen = frames.lines().skip(1).filter(|l| l.split(',').nth(4) == Some("1")).count();
+    assert!((14..=16).contains(&frozen), "{frozen} frozen frames");
+    let out = dir.path().join("out");
+    let (ok, _, err) = isotherm(&["slam", s(&seq), "--out", s(&out)]);
+    assert!(ok, "{err}");
+    // The first frame after the freeze is tracked from the gap prediction, not lost.
+    let log = std::fs::read_to_string(out.join("frames.csv")).unwrap();
+    let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let after: Vec<&str> = log
+        .lines()
+        .skip(1)
+        .find(|l| l.split(',').nth(col("gap_frames")).unwrap().parse::<f64>().unwrap() > 10.0)
+        .unwrap()
+        .split(',')
+        .collect();
+    assert_eq!(after[col("lost")], "0", "{log}");
+    let lost = log.lines().skip(1).filter(|l| l.split(',').nth(col("lost")) == Some("1")).count();
+    assert_eq!(lost, 0, "{log}");
+    // Before gap prediction: tracking held up to the freeze, then was lost for good (0.41 m).
+    let ate = ate_rmse_m(&seq, &out.join("trajectory.tum"));
+    assert!(ate <= 0.04, "ATE {ate} m across the freeze");
+}

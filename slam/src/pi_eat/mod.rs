@@ -15,6 +15,7 @@
 //! thread count.
 
 pub mod config;
+pub mod gaps;
 pub mod keyframes;
 mod mapper;
 pub mod outputs;
@@ -90,6 +91,8 @@ pub struct PiEatSlam {
     frames: Vec<FrameLog>,
     render_requests: Vec<RenderRequest>,
     output: SlamOutput,
+    /// 1 / the calibration's frame rate, s (the gap measure before the median interval is known).
+    nominal_period_s: f64,
 }
 
 impl PiEatSlam {
@@ -114,6 +117,7 @@ impl PiEatSlam {
             frames: Vec::new(),
             render_requests: Vec::new(),
             output: SlamOutput::default(),
+            nominal_period_s: 1.0 / cam.thermal.frame_rate_hz.max(1e-9),
             config,
         })
     }
@@ -150,18 +154,38 @@ impl PiEatSlam {
     }
 
     /// §IV.B: the pose of a frame (identity for the first).
-    fn track(&mut self, obs: &Observation, log: &mut FrameLog) -> Pose {
+    fn track(&mut self, obs: &Observation, timestamp_ns: i64, log: &mut FrameLog) -> Pose {
         let Some(&last) = self.poses.last() else { return Pose::identity() };
         let start = Instant::now();
-        let moving = self.config.tracking.motion_model == MotionModel::ConstantVelocity
+        let mut moving = self.config.tracking.motion_model == MotionModel::ConstantVelocity
             && self.poses.len() >= 2
             && !self.frames.last().is_some_and(|f| f.lost);
-        let prediction = if moving { last * self.poses[self.poses.len() - 2].inverse() * last } else { last };
-        let starts = Starts { prediction: &prediction, previous: &last, moving, window: &self.window };
+        let mut prediction = if moving { last * self.poses[self.poses.len() - 2].inverse() * last } else { last };
+        let (mut jump_scale, mut search) = (1.0, None);
+        let history = self.history();
+        if let Some(gap) = gaps::Gap::before(&history, timestamp_ns, self.nominal_period_s).filter(|g| g.is_gap()) {
+            if let Some(across) = gaps::predict_across(&history, timestamp_ns) {
+                let t = &self.config.tracking;
+                let jump = across * last.inverse();
+                let radius_m = (gaps::SEARCH_FRACTION * jump.translation.vector.norm()).max(t.max_jump_m);
+                let radius_deg = (gaps::SEARCH_FRACTION * jump.rotation.angle().to_degrees()).max(t.max_jump_deg);
+                (prediction, moving, search) = (across, true, Some([radius_m, radius_deg]));
+            }
+            jump_scale = gap.ratio.min(gaps::MAX_JUMP_SCALE);
+            log.gap_frames = gap.ratio;
+        }
+        let starts = Starts { prediction: &prediction, previous: &last, moving, jump_scale, search, window: &self.window };
         let pose = track_frame(&self.snapshot, &self.view, obs, &starts, &self.config, log);
         self.timing.tracking_ms += start.elapsed().as_secs_f64() * 1e3;
         self.stages += log.track_timing;
         pose
+    }
+
+    /// The newest tracked frames (times, world_from_camera, lost), for the gap prediction.
+    fn history(&self) -> Vec<gaps::TrackedFrame> {
+        let n = self.frames.len().min(gaps::HISTORY);
+        let (frames, poses) = (&self.frames[self.frames.len() - n..], &self.output.trajectory[self.output.trajectory.len() - n..]);
+        frames.iter().zip(poses).map(|(f, p)| gaps::TrackedFrame { pose: *p, lost: f.lost }).collect()
     }
 
     /// §IV.C: whether a tracked frame becomes a keyframe.
@@ -264,7 +288,7 @@ impl System for PiEatSlam {
     fn observe(&mut self, mut frame: Frame<'_>) -> Result<()> {
         let obs = self.observation(&mut frame)?;
         let mut log = FrameLog::new(frame.record, self.snapshot.map.len());
-        let pose = self.track(&obs, &mut log);
+        let pose = self.track(&obs, frame.record.timestamp_ns, &mut log);
         let start = Instant::now();
         if self.wants_keyframe(frame.record.index, &obs, &pose, log.lost) {
             self.insert_keyframe(&frame, &obs, &pose)?;

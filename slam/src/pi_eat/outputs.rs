@@ -31,6 +31,9 @@ pub struct FrameLog {
     pub first_jump_deg: f64,
     /// GE-KLT inliers of the first solve.
     pub first_inliers: usize,
+    /// The time since the last tracked frame in frame periods when it was a gap (NUC freeze,
+    /// dropped or lost frames; `pi_eat::gaps`), else 0.
+    pub gap_frames: f64,
     /// Time of tracking's stages (every attempt).
     pub track_timing: TrackTiming,
     /// Became a keyframe.
@@ -52,6 +55,7 @@ impl FrameLog {
             relocalised: false,
             first_jump_m: 0.0,
             first_jump_deg: 0.0,
+            gap_frames: 0.0,
             first_inliers: 0,
             track_timing: TrackTiming::default(),
             keyframe: false,

@@ -7,7 +7,13 @@
 //! previous-pose model, the first frame, after a lost one), is rejected; re-localisation then
 //! starts from the previous pose and from the newest keyframes, keeping the accepted result
 //! with the most inliers. A frame nothing accepts is lost and keeps the previous pose.
+//!
+//! Across a time gap ([`super::gaps`]: NUC freeze, dropped or lost frames) the prediction is
+//! the constant-velocity extrapolation over the gap, its allowance is scaled by the gap, and a
+//! rejected solve first searches hypotheses around the prediction, coarse to fine, before
+//! the previous pose and the keyframes are tried.
 
+use super::gaps;
 use super::outputs::FrameLog;
 use super::photometric::track_photometric;
 use super::tracking::{track, TrackTiming};
@@ -25,6 +31,11 @@ pub(crate) struct Starts<'a> {
     pub previous: &'a Pose,
     /// Whether the prediction carries a velocity (the tighter jump allowance applies).
     pub moving: bool,
+    /// The prediction's jump allowance is multiplied by this (the gap in frame periods).
+    pub jump_scale: f64,
+    /// Across a gap: search hypotheses around the prediction at this radius (m, degrees)
+    /// before the other starts.
+    pub search: Option<[f64; 2]>,
     /// The covisibility window (its newest keyframes are re-localisation starts).
     pub window: &'a [Arc<Keyframe>],
 }
@@ -40,7 +51,7 @@ pub(crate) fn track_frame(
     log: &mut FrameLog,
 ) -> Pose {
     let (map, renderer) = (snapshot.map.as_ref(), &snapshot.renderer);
-    let Starts { prediction, previous, moving, window } = *starts;
+    let Starts { prediction, previous, moving, jump_scale, search, window } = *starts;
     let spent = std::cell::Cell::new(TrackTiming::default());
     let attempt = |initial: &Pose| -> Attempt {
         let (pose, inliers, loss, lost, depth_residuals) = if config.ablation.ge_klt {
@@ -55,7 +66,10 @@ pub(crate) fn track_frame(
         };
         let jump = pose * initial.inverse();
         let jump = [jump.translation.vector.norm(), jump.rotation.angle().to_degrees()];
-        let allowance = if moving && initial == prediction { 1.0 } else { 5.0 };
+        let allowance = match initial == prediction {
+            true => jump_scale * if moving { 1.0 } else { 5.0 },
+            false => 5.0,
+        };
         let diverged = !(jump[0] <= allowance * config.tracking.max_jump_m && jump[1] <= allowance * config.tracking.max_jump_deg);
         Attempt { pose, inliers, loss, depth_residuals, rejected: lost || diverged, jump }
     };
@@ -64,10 +78,10 @@ pub(crate) fn track_frame(
     log.first_inliers = first.inliers;
     let mut result = first;
     if result.rejected {
-        let starts = std::iter::once(*previous).chain(window.iter().rev().take(3).map(|k| k.camera_from_world));
-        let best = starts.map(|start| attempt(&start)).filter(|a| !a.rejected).fold(None::<Attempt>, |best, a| match best {
-            Some(b) if b.inliers >= a.inliers => Some(b),
-            _ => Some(a),
+        let searched = search.and_then(|radius| search_around(prediction, radius, &attempt));
+        let best = searched.or_else(|| {
+            let starts = std::iter::once(*previous).chain(window.iter().rev().take(3).map(|k| k.camera_from_world));
+            starts.map(|start| attempt(&start)).fold(None, better)
         });
         match best {
             Some(b) => {
@@ -83,6 +97,32 @@ pub(crate) fn track_frame(
     log.ge_klt_loss = result.loss;
     log.lost = result.rejected;
     result.pose
+}
+
+/// The better of two attempts: accepted ones only, most edge inliers, then most depth residuals.
+fn better(best: Option<Attempt>, a: Attempt) -> Option<Attempt> {
+    if a.rejected {
+        return best;
+    }
+    match best {
+        Some(b) if (b.inliers, b.depth_residuals) >= (a.inliers, a.depth_residuals) => Some(b),
+        _ => Some(a),
+    }
+}
+
+/// Coarse to fine over [`gaps::hypotheses`]: radius r around the prediction, then r/2 around
+/// the best accepted attempt (or the prediction again when none was).
+fn search_around(prediction: &Pose, [radius_m, radius_deg]: [f64; 2], attempt: &dyn Fn(&Pose) -> Attempt) -> Option<Attempt> {
+    let mut best = None;
+    let mut center = *prediction;
+    for level in 0..2 {
+        let scale = 0.5f64.powi(level);
+        best = gaps::hypotheses(&center, radius_m * scale, radius_deg * scale).iter().map(attempt).fold(best, better);
+        if let Some(b) = &best {
+            center = b.pose;
+        }
+    }
+    best
 }
 
 /// One tracking attempt from one start.
