@@ -26,7 +26,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run PI-EAT-SLAM on a sequence folder or a ROS 2 bag.
+    /// Run a SLAM system (PI-EAT-SLAM or TRGS-SLAM, `--system`) on a sequence folder or a ROS 2 bag.
     Slam(slam::SlamArgs),
     /// Image operations of the SLAM front end on PNG files.
     Image {
@@ -47,7 +47,7 @@ enum Command {
     MapConvert(maps::MapConvertArgs),
     /// Print a summary of a 3DGS PLY map.
     MapInfo(maps::MapInfoArgs),
-    /// Measure PI-EAT-SLAM per component on a sequence (median of several runs).
+    /// Measure a SLAM system (`--system`) per component on a sequence (median of several runs).
     BenchSlam(slam::BenchSlamArgs),
     /// Measure the rasterizer: forward and forward + backward, 10k/50k/200k Gaussians.
     BenchRasterizer(bench::BenchRasterizerArgs),

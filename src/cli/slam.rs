@@ -7,7 +7,7 @@ use isotherm_sequence::bag_reader::BagTopics;
 use isotherm_sequence::layout::{CAM0_TOPIC, DEPTH0_TOPIC, IMU0_TOPIC};
 use std::path::PathBuf;
 
-/// Run PI-EAT-SLAM on a sequence folder or a ROS 2 bag.
+/// Run a SLAM system (PI-EAT-SLAM or TRGS-SLAM, `--system`) on a sequence folder or a ROS 2 bag.
 #[derive(clap::Args)]
 pub struct SlamArgs {
     /// Sequence folder, or a ROS 2 bag (folder with metadata.yaml, or an .mcap file).
@@ -85,7 +85,7 @@ impl SlamArgs {
     }
 }
 
-/// Measure PI-EAT-SLAM per component on a sequence (median of several runs).
+/// Measure a SLAM system (`--system`) per component on a sequence (median of several runs).
 #[derive(clap::Args)]
 pub struct BenchSlamArgs {
     /// Sequence folder.

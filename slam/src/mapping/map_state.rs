@@ -7,7 +7,9 @@
 //! over the window W plus `random_past` random earlier keyframes R, with Adam. I_k is the
 //! preprocessed keyframe image in [0, 1]; means are per pixel (depth over valid pixels).
 //! New Gaussians come from each new keyframe's depth where the map's accumulated opacity is
-//! below `new_opacity_threshold` (one per `init_stride`² pixels, isotropic, σ = 0.6·stride·z/f);
+//! below `new_opacity_threshold` (one per s² pixels, s = `init_stride` scaled by the width over
+//! `density_reference_width_px` so the density per field of view is resolution-independent;
+//! isotropic, σ = 0.6·s·z/f);
 //! Gaussians whose opacity falls below `prune_min_opacity`, or that `prune_after_keyframes`
 //! keyframes after their birth have been seen by fewer than `prune_min_views` keyframes, are
 //! removed. Random choices come from a counter-based hash of (seed, keyframe, iteration).
@@ -46,8 +48,14 @@ pub struct MappingParams {
     pub random_past: usize,
     /// Adam learning rates.
     pub rates: LearningRates,
-    /// Pixel stride of new Gaussians.
+    /// Pixel stride of new Gaussians (at `density_reference_width_px`).
     pub init_stride: usize,
+    /// Image width the stride is meant at: wider images space new Gaussians by
+    /// `init_stride × width / density_reference_width_px` pixels, so the map's density per
+    /// unit of field of view, and with it the cost of mapping, does not grow with the
+    /// resolution (0: the stride in pixels at every resolution). Measured at 640×512 with the
+    /// stride in pixels: 300k Gaussians and 0.59 FPS.
+    pub density_reference_width_px: usize,
     /// Opacity of new Gaussians.
     pub init_opacity: f64,
     /// New Gaussians where the rendered opacity is below this.
@@ -75,6 +83,7 @@ impl Default for MappingParams {
             random_past: 2,
             rates: LearningRates { means: 1e-4, log_scales: 2e-3, rotations: 1e-3, opacity_logits: 2.5e-2, intensities: 5e-3 },
             init_stride: 2,
+            density_reference_width_px: 320,
             init_opacity: 0.9,
             new_opacity_threshold: 0.95,
             prune_min_opacity: 0.05,
@@ -82,6 +91,16 @@ impl Default for MappingParams {
             prune_after_keyframes: 3,
             rendering: RenderingParams::default(),
         }
+    }
+}
+
+/// Pixel spacing of new Gaussians in an image `width_px` wide (see
+/// [`MappingParams::density_reference_width_px`]).
+pub fn new_gaussian_spacing_px(params: &MappingParams, width_px: usize) -> f64 {
+    let stride = params.init_stride.max(1) as f64;
+    match params.density_reference_width_px {
+        0 => stride,
+        reference => stride * (width_px as f64 / reference as f64).max(1.0),
     }
 }
 
@@ -259,11 +278,12 @@ impl MapState {
         keyframe_count: usize,
     ) -> usize {
         let (w, h) = (intrinsics.width, intrinsics.height);
-        let stride = params.init_stride.max(1);
+        let spacing = new_gaussian_spacing_px(params, w);
         let world_from_camera = kf.camera_from_world.inverse();
         let before = self.map.len();
-        for y in (stride / 2..h).step_by(stride) {
-            for x in (stride / 2..w).step_by(stride) {
+        let (rows, columns) = ((h as f64 / spacing) as usize, (w as f64 / spacing) as usize);
+        for y in (0..rows).map(|k| ((k as f64 + 0.5) * spacing) as usize) {
+            for x in (0..columns).map(|k| ((k as f64 + 0.5) * spacing) as usize) {
                 let i = y * w + x;
                 let d = median_depth_at(&kf.depth_m, w, h, x, y);
                 if !(d > f64::from(MIN_VALID_DEPTH_M)) || opacity.is_some_and(|o| f64::from(o[i]) >= params.new_opacity_threshold) {
@@ -275,7 +295,7 @@ impl MapState {
                         (y as f64 + 0.5 - intrinsics.cy) / intrinsics.fy * d,
                         d,
                     );
-                let sigma = 0.6 * stride as f64 * d / intrinsics.fx;
+                let sigma = 0.6 * spacing * d / intrinsics.fx;
                 self.map.push(Gaussian {
                     mean: [p.x as f32, p.y as f32, p.z as f32],
                     log_scale: [sigma.ln() as f32; 3],
@@ -465,5 +485,38 @@ mod tests {
         let opaque = vec![1.0f32; n];
         assert_eq!(state.densify(&kf, &intr, Some(&opaque), &params, 1), 0);
         assert!((median_depth_m(&kf.depth_m) - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn new_gaussians_per_field_of_view_do_not_grow_with_the_resolution() {
+        let densified = |w: usize, h: usize, params: &MappingParams| {
+            let intr = Intrinsics::from_hfov(w, h, 50.0);
+            let kf = Keyframe {
+                id: 0,
+                frame_index: 0,
+                timestamp_ns: 0,
+                camera_from_world: Pose::identity(),
+                target: vec![0.5; w * h],
+                depth_m: vec![3.0; w * h],
+                visible: Vec::new(),
+                median_depth_m: 3.0,
+            };
+            let mut state = MapState::default();
+            let count = state.densify(&kf, &intr, None, params, 0);
+            (count, state.map.log_scales[0][0].exp() / 3.0 * intr.fx as f32)
+        };
+        let params = MappingParams::default();
+        let (low, sigma_low_px) = densified(320, 256, &params);
+        assert_eq!(low, 160 * 128, "at the reference width the stride is init_stride pixels");
+        for (w, h) in [(640, 512), (480, 384)] {
+            let (count, sigma_px) = densified(w, h, &params);
+            assert!((count as f64 / low as f64 - 1.0).abs() < 0.02, "{w}×{h}: {count} vs {low}");
+            // The same angular size: σ in pixels scales with the width.
+            assert!((sigma_px / sigma_low_px - w as f32 / 320.0).abs() < 1e-3, "{sigma_px} vs {sigma_low_px}");
+        }
+        // Switched off, the count grows with the pixel count.
+        let fixed = MappingParams { density_reference_width_px: 0, ..params };
+        assert_eq!(densified(640, 512, &fixed).0, 4 * low);
+        assert_eq!(densified(160, 128, &params).0, densified(160, 128, &fixed).0, "narrower images keep the stride");
     }
 }
