@@ -7,6 +7,7 @@ use isotherm_sequence::Pose;
 use isotherm_slam::frontend::ge_klt::GeKltParams;
 use isotherm_slam::mapping::map_state::{Keyframe, MapState, MappingParams};
 use isotherm_slam::mapping::rendering_modules::MapRenderer;
+use isotherm_slam::pi_eat::gaps;
 use isotherm_slam::pi_eat::photometric::{track_photometric, PhotometricParams};
 use isotherm_slam::pi_eat::tracking::{render_to_u8, track, TrackingFrame, TrackingParams};
 use isotherm_slam::raster::{CpuRasterizer, Rasterizer};
@@ -174,4 +175,62 @@ fn depth_only_tracking_recovers_motion_along_the_optical_axis() {
         eprintln!("z motion {:?}: -> {:?}", truth.translation.vector.z, result.camera_from_world.translation.vector);
         assert!(t < 4e-3 && r < 0.1, "{t:.5} m {r:.4}°");
     }
+}
+
+/// The search of `pi_eat::gaps` with the real tracker, scored as relocalisation scores.
+struct Search<'a> {
+    map: &'a GaussianMap<f32>,
+    view: View,
+    frame: &'a TrackingFrame,
+    target: &'a [f32],
+}
+
+impl gaps::Searcher for Search<'_> {
+    type Solution = isotherm_slam::pi_eat::tracking::TrackResult;
+
+    fn residual(&self, camera_from_world: &Pose) -> f64 {
+        let r = CpuRasterizer.render(self.map, &View { camera_from_world: *camera_from_world, ..self.view });
+        let terms = (0..self.target.len()).filter(|&i| self.frame.depth_m[i] > 0.0).map(|i| match r.opacity[i] > 0.5 {
+            true => {
+                ((r.depth[i] / r.opacity[i] - self.frame.depth_m[i]).abs() / self.frame.depth_m[i]
+                    + (r.intensity[i] - self.target[i]).abs()) as f64
+            }
+            false => 1.0,
+        });
+        let (sum, n) = terms.fold((0.0, 0), |(s, n), t| (s + t, n + 1));
+        sum / n as f64
+    }
+
+    fn solve(&self, start: &Pose) -> Option<Self::Solution> {
+        let params = TrackingParams::default();
+        let r = track(self.map, &MapRenderer::default(), &self.view, self.frame, start, &params, &GeKltParams::default());
+        // Accepted as relocalisation accepts a start: not lost, within 5× the jump allowance.
+        let (jump_m, jump_deg) = errors(&r.camera_from_world, start);
+        (!r.lost && jump_m <= 5.0 * params.max_jump_m && jump_deg <= 5.0 * params.max_jump_deg).then_some(r)
+    }
+
+    fn key(&self, r: &Self::Solution) -> (Pose, [usize; 2]) {
+        (r.camera_from_world, [r.inliers, r.depth_residuals])
+    }
+}
+
+/// A prediction 30 cm and 10° off (a time gap mispredicted): the coarse-to-fine search of
+/// `pi_eat::gaps` recovers the pose on the static map where the solve from the prediction
+/// alone does not.
+#[test]
+fn the_gap_search_recovers_from_a_30_cm_10_degree_offset() {
+    let (map, view) = setup();
+    let truth = moved();
+    let (target, frame) = observe(&map, &view, &truth);
+    let offset = Pose::from_parts(Translation3::new(0.3, 0.0, 0.0), UnitQuaternion::from_euler_angles(0.0, 10f64.to_radians(), 0.0));
+    let prediction = offset * truth;
+    let (t0, r0) = errors(&prediction, &truth);
+    assert!((t0 - 0.3).abs() < 0.06 && (r0 - 10.0).abs() < 0.1, "{t0} m {r0}°");
+    let direct = track(&map, &MapRenderer::default(), &view, &frame, &prediction, &TrackingParams::default(), &GeKltParams::default());
+    let (t, r) = errors(&direct.camera_from_world, &truth);
+    assert!(t > 0.05 || r > 2.0, "the solve from the prediction alone already converges ({t:.4} m {r:.3}°): the test means nothing");
+    let search = Search { map: &map, view, frame: &frame, target: &target };
+    let found = gaps::search(&search, &prediction, [0.3, 10.0]).expect("a hypothesis converges");
+    let (t, r) = errors(&found.camera_from_world, &truth);
+    assert!(t < 0.01 && r < 0.5, "search: {t:.4} m {r:.3}° from {t0:.3} m {r0:.2}°");
 }

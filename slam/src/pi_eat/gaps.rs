@@ -11,11 +11,13 @@
 //! - **Jump allowance.** A solve may move the pose further from its start across a gap: the
 //!   allowance is scaled by the gap ratio (the prediction's error grows with the time
 //!   extrapolated).
-//! - **Search.** When the solve from the prediction is rejected, tracking restarts from
-//!   [`hypotheses`] around the prediction, coarse to fine: ±r along each camera axis and ±r°
-//!   about the two image axes, then the same at r/2 around the best so far (scored by the
-//!   tracker's edge inliers, depth residuals breaking ties), before falling back to the
-//!   previous pose and the newest keyframes (see `relocalisation.rs`).
+//! - **Search.** When the solve from the prediction is rejected, tracking searches
+//!   [`hypotheses`] around the prediction, coarse to fine: shifts of ±r along the camera axes
+//!   combined with turns of ±r° about the two image axes, scored without solving by the
+//!   residual of the map's render against the frame; the best few are solved; then the same
+//!   at r/2 around the best solution. Solutions are ranked by the tracker's edge inliers
+//!   (depth residuals break ties). Only then does it fall back to the previous pose and the
+//!   newest keyframes (see `relocalisation.rs`).
 
 use isotherm_sequence::{Pose, StampedPose};
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
@@ -94,23 +96,70 @@ pub fn predict_across(history: &[TrackedFrame], timestamp_ns: i64) -> Option<Pos
     Some((b.pose.pose * step).inverse())
 }
 
-/// Starts around `center` (camera_from_world): ±`radius_m` along each camera axis and
-/// ±`radius_deg` about the camera's x and y axes (the image's vertical and horizontal).
+/// Starts around `center` (camera_from_world), in the camera frame: every combination of a
+/// shift of 0 or ±`radius_m` along one camera axis with a turn of 0 or ±`radius_deg` about the
+/// camera's x or y axis (the image's vertical and horizontal), the center itself excluded:
+/// 7 × 5 − 1 = 34 poses.
 pub fn hypotheses(center: &Pose, radius_m: f64, radius_deg: f64) -> Vec<Pose> {
-    let mut out = Vec::with_capacity(10);
+    let mut shifts = vec![Vector3::zeros()];
+    let mut turns = vec![Vector3::zeros()];
     for axis in [Vector3::x(), Vector3::y(), Vector3::z()] {
-        for sign in [1.0, -1.0] {
-            let shift = Pose::from_parts(Translation3::from(axis * (sign * radius_m)), UnitQuaternion::identity());
-            out.push(shift * center);
-        }
+        shifts.extend([axis * radius_m, -axis * radius_m]);
     }
     for axis in [Vector3::x(), Vector3::y()] {
-        for sign in [1.0, -1.0] {
-            let turn = UnitQuaternion::from_scaled_axis(axis * (sign * radius_deg.to_radians()));
-            out.push(Pose::from_parts(Translation3::identity(), turn) * center);
+        turns.extend([axis * radius_deg.to_radians(), -axis * radius_deg.to_radians()]);
+    }
+    let mut out = Vec::with_capacity(shifts.len() * turns.len());
+    for shift in &shifts {
+        for turn in &turns {
+            if shift.norm() > 0.0 || turn.norm() > 0.0 {
+                out.push(Pose::from_parts(Translation3::from(*shift), UnitQuaternion::from_scaled_axis(*turn)) * center);
+            }
         }
     }
     out
+}
+
+/// Hypotheses solved per level: the best-scored ones.
+pub const SOLVED_PER_LEVEL: usize = 3;
+
+/// What the search needs from the tracker.
+pub trait Searcher {
+    /// An accepted solution.
+    type Solution;
+    /// The residual of the map against the frame at a start, without solving (lower is
+    /// better; e.g. depth and intensity differences of the render there).
+    fn residual(&self, camera_from_world: &Pose) -> f64;
+    /// Tracks from a start; None when the solve is rejected.
+    fn solve(&self, start: &Pose) -> Option<Self::Solution>;
+    /// A solution's camera_from_world and its score (higher is better, compared
+    /// lexicographically: edge inliers, then depth residuals).
+    fn key(&self, solution: &Self::Solution) -> (Pose, [usize; 2]);
+}
+
+/// Coarse to fine around `prediction`: at radius r, then r/2 around the best solution (or the
+/// prediction again when none was), the [`hypotheses`] are scored by their residual and the
+/// [`SOLVED_PER_LEVEL`] best are solved; the best accepted solution is returned.
+pub fn search<S: Searcher>(searcher: &S, prediction: &Pose, [radius_m, radius_deg]: [f64; 2]) -> Option<S::Solution> {
+    let mut best: Option<S::Solution> = None;
+    let mut center = *prediction;
+    for level in 0..2 {
+        let scale = 0.5f64.powi(level);
+        let mut scored: Vec<(f64, Pose)> =
+            hypotheses(&center, radius_m * scale, radius_deg * scale).into_iter().map(|h| (searcher.residual(&h), h)).collect();
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (_, start) in scored.iter().take(SOLVED_PER_LEVEL) {
+            if let Some(found) = searcher.solve(start) {
+                if best.as_ref().is_none_or(|b| searcher.key(&found).1 > searcher.key(b).1) {
+                    best = Some(found);
+                }
+            }
+        }
+        if let Some(b) = &best {
+            center = searcher.key(b).0;
+        }
+    }
+    best
 }
 
 #[cfg(test)]
@@ -157,16 +206,20 @@ mod tests {
     }
 
     #[test]
-    fn hypotheses_surround_the_center_at_the_radius() {
+    fn hypotheses_combine_shifts_and_turns_at_the_radius() {
         let center = Pose::from_parts(Translation3::new(0.1, 0.2, 0.3), UnitQuaternion::from_euler_angles(0.1, 0.0, 0.2));
         let h = hypotheses(&center, 0.1, 5.0);
-        assert_eq!(h.len(), 10);
-        for p in &h[..6] {
-            assert!(((p.translation.vector - center.translation.vector).norm() - 0.1).abs() < 1e-12);
-            assert!(p.rotation.angle_to(&center.rotation) < 1e-12);
+        assert_eq!(h.len(), 34);
+        for p in &h {
+            let d = p * center.inverse();
+            let (t, r) = (d.translation.vector.norm(), d.rotation.angle().to_degrees());
+            assert!((t < 1e-12 || (t - 0.1).abs() < 1e-12) && (r < 1e-9 || (r - 5.0).abs() < 1e-9) && t + r > 0.0, "{t} {r}");
         }
-        for p in &h[6..] {
-            assert!((p.rotation.angle_to(&center.rotation).to_degrees() - 5.0).abs() < 1e-9);
-        }
+        let moved = |p: &&Pose| {
+            let d = *p * center.inverse();
+            d.translation.vector.norm() > 1e-9 && d.rotation.angle() > 1e-9
+        };
+        let both = h.iter().filter(moved);
+        assert_eq!(both.count(), 24);
     }
 }

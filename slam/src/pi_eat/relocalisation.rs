@@ -78,7 +78,10 @@ pub(crate) fn track_frame(
     log.first_inliers = first.inliers;
     let mut result = first;
     if result.rejected {
-        let searched = search.and_then(|radius| search_around(prediction, radius, &attempt));
+        let searched = search.and_then(|radius| {
+            let searcher = AttemptSearch { snapshot, view, obs, attempt: &attempt };
+            gaps::search(&searcher, prediction, radius)
+        });
         let best = searched.or_else(|| {
             let starts = std::iter::once(*previous).chain(window.iter().rev().take(3).map(|k| k.camera_from_world));
             starts.map(|start| attempt(&start)).fold(None, better)
@@ -110,19 +113,53 @@ fn better(best: Option<Attempt>, a: Attempt) -> Option<Attempt> {
     }
 }
 
-/// Coarse to fine over [`gaps::hypotheses`]: radius r around the prediction, then r/2 around
-/// the best accepted attempt (or the prediction again when none was).
-fn search_around(prediction: &Pose, [radius_m, radius_deg]: [f64; 2], attempt: &dyn Fn(&Pose) -> Attempt) -> Option<Attempt> {
-    let mut best = None;
-    let mut center = *prediction;
-    for level in 0..2 {
-        let scale = 0.5f64.powi(level);
-        best = gaps::hypotheses(&center, radius_m * scale, radius_deg * scale).iter().map(attempt).fold(best, better);
-        if let Some(b) = &best {
-            center = b.pose;
-        }
+/// [`gaps::search`] over tracking attempts: hypotheses scored by [`render_residual`], accepted
+/// attempts only.
+struct AttemptSearch<'a> {
+    snapshot: &'a Snapshot,
+    view: &'a View,
+    obs: &'a Observation,
+    attempt: &'a dyn Fn(&Pose) -> Attempt,
+}
+
+impl gaps::Searcher for AttemptSearch<'_> {
+    type Solution = Attempt;
+
+    fn residual(&self, camera_from_world: &Pose) -> f64 {
+        let render = self.snapshot.renderer.render(&self.snapshot.map, &View { camera_from_world: *camera_from_world, ..*self.view });
+        render_residual(&render, self.obs)
     }
-    best
+
+    fn solve(&self, start: &Pose) -> Option<Attempt> {
+        Some((self.attempt)(start)).filter(|a| !a.rejected)
+    }
+
+    fn key(&self, a: &Attempt) -> (Pose, [usize; 2]) {
+        (a.pose, [a.inliers, a.depth_residuals])
+    }
+}
+
+/// Mean over the frame's pixels with a valid depth of |Δz|/z + |ΔI| between the map's render
+/// and the frame; a pixel the map does not cover (opacity ≤ ½) counts 1 (as a large error).
+fn render_residual(render: &crate::raster::Render<f32>, obs: &Observation) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for i in 0..obs.target.len() {
+        let z = f64::from(obs.tracking.depth_m[i]);
+        if !(z > 0.0) {
+            continue;
+        }
+        count += 1;
+        let alpha = f64::from(render.opacity[i]);
+        sum += match alpha > 0.5 {
+            true => (f64::from(render.depth[i]) / alpha - z).abs() / z + f64::from((render.intensity[i] - obs.target[i]).abs()),
+            false => 1.0,
+        };
+    }
+    if count == 0 {
+        f64::INFINITY
+    } else {
+        sum / count as f64
+    }
 }
 
 /// One tracking attempt from one start.

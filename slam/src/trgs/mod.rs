@@ -296,14 +296,18 @@ impl TrgsSlam {
         let predicting = self.keyframes.len() >= self.config.warmup.predict_poses && self.tracked.len() >= 2;
         let step_ns = (self.knot_ns() / 4).max(1);
         let spline = self.spline.as_mut().ok_or_else(|| SlamError::Invalid("no trajectory yet".into()))?;
-        if end <= spline.end_ns() {
-            return Ok(());
-        }
         if !predicting {
             spline.extend_to(end).map_err(invalid)?;
             return Ok(());
         }
-        let (mut before, from) = (self.tracked[self.tracked.len() - 2], self.tracked[self.tracked.len() - 1]);
+        let (mut before, mut from) = (self.tracked[self.tracked.len() - 2], self.tracked[self.tracked.len() - 1]);
+        // Predict from the spline as it is now, not from the poses as they were tracked: mapping
+        // has moved the control points since. Measured: predicting from the stale tracked poses
+        // put a kink between the mapped and the new control points inside the next frame's
+        // exposure, and with blur and rolling shutter modelled tracking was lost within 0.6 s.
+        if let (Ok(b), Ok(f)) = (spline.pose(before.timestamp_ns), spline.pose(from.timestamp_ns)) {
+            (before.pose, from.pose) = (b, f);
+        }
         if self.logs.last().is_some_and(|l| l.lost) {
             // After a lost frame the velocity of the last two poses is not trusted: hold the
             // position (the rotation still follows the gyroscope). Measured on the dropped-frames
@@ -322,14 +326,17 @@ impl TrgsSlam {
         // predictions (the last one of a spline ending at `end` would carry only B = 1/6).
         let horizon = end.max(timestamp_ns) + 2 * spline.knot_interval_ns();
         let predictions = prediction::predict(spline, &before, &from, horizon, step_ns, &input);
-        // New control point k sits at the prediction of its time t₀ + (k − 1)·knot (as the
-        // initial guess of `trajectory::fit_spline`). A least-squares fit of only the new points
-        // to predictions that the fixed points already shape was measured to diverge (it pulls
-        // the last point, weighted 1/6, far off to absorb the mismatch), so the points are placed.
+        // Control point k sits at the prediction of its time t₀ + (k − 1)·knot (as the initial
+        // guess of `trajectory::fit_spline`), for every point that no tracked frame shapes: the
+        // new ones and the earlier predictions past the last tracked frame's segment. A
+        // least-squares fit of only these points to predictions that the fixed points already
+        // shape was measured to diverge (it pulls the last point, weighted 1/6, far off to
+        // absorb the mismatch), so the points are placed.
         let old = spline.control_points().len();
+        let unshaped = spline.evaluate_with_jacobians(from.timestamp_ns, 0.0).map_or(old, |e| e.jacobians.first_control_point + 4);
         spline.extend_to(horizon - spline.knot_interval_ns()).map_err(invalid)?;
         let (start, knot) = (spline.start_ns(), spline.knot_interval_ns());
-        for (k, cp) in spline.control_points_mut().iter_mut().enumerate().skip(old) {
+        for (k, cp) in spline.control_points_mut().iter_mut().enumerate().skip(unshaped.min(old)) {
             let t = start + (k as i64 - 1) * knot;
             let nearest = predictions.partition_point(|p| p.timestamp_ns < t).min(predictions.len() - 1);
             *cp = crate::trajectory::ControlPoint::from_pose(&predictions[nearest].pose);
