@@ -1,11 +1,13 @@
 //! # The image front end
 //!
 //! What turns a raw thermal frame into what tracking and mapping consume:
-//! [`undistort`] (radtan → pinhole), [`preprocess`] (PI-EAT-SLAM's Stefan–Boltzmann
+//! [`fpn_suppression`] (column/row stripe removal on the sensor grid), [`undistort`]
+//! (radtan → pinhole), [`preprocess`] (PI-EAT-SLAM's Stefan–Boltzmann
 //! rescaling, CLAHE, bilateral filter, Eqs. 4–5), the OpenCV-conformant image operations of
 //! [`imgproc`] (CLAHE, bilateral, Canny/Sobel, pyramidal KLT) and the GE-KLT edge matching of
 //! [`ge_klt`] (Eqs. 6–11).
 
+pub mod fpn_suppression;
 pub mod ge_klt;
 pub mod imgproc;
 pub mod preprocess;

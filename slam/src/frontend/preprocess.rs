@@ -10,11 +10,17 @@
 //! L_min and L_max are taken at the `clip_fraction` and 1 − `clip_fraction` quantiles so that
 //! the dead and hot pixels every uncooled sensor has do not set the scale; with
 //! `clip_fraction = 0` this is exactly Eq. 5.
+//!
+//! Before all of this, on the sensor grid, [`sensor_to_pinhole`] suppresses stripe FPN
+//! ([`crate::frontend::fpn_suppression`], `PreprocessParams::fpn`) and undistorts; [`preprocess`]
+//! itself is steps 1–4 on the undistorted counts.
 
+use crate::frontend::fpn_suppression::{suppress, FpnSuppressionParams};
 use crate::frontend::imgproc::bilateral::{bilateral, BilateralParams};
 use crate::frontend::imgproc::clahe::{clahe, ClaheParams};
 use crate::frontend::imgproc::Image;
 use crate::frontend::imgproc::{saturate_u8, Gray8};
+use crate::frontend::undistort::Undistorter;
 use isotherm_sequence::Radiometry;
 
 /// How counts become 8-bit intensities before CLAHE.
@@ -39,6 +45,9 @@ pub struct PreprocessParams {
     pub clahe: Option<ClaheParams>,
     /// Bilateral filter (None: skipped).
     pub bilateral: Option<BilateralParams>,
+    /// Stripe FPN suppression on the sensor grid, before undistortion ([`sensor_to_pinhole`];
+    /// not part of [`preprocess`]).
+    pub fpn: FpnSuppressionParams,
 }
 
 impl Default for PreprocessParams {
@@ -48,6 +57,7 @@ impl Default for PreprocessParams {
             clip_fraction: 1e-3,
             clahe: Some(ClaheParams::default()),
             bilateral: Some(BilateralParams::default()),
+            fpn: FpnSuppressionParams::default(),
         }
     }
 }
@@ -88,6 +98,13 @@ pub fn robust_range(values: &[f64], q: f64) -> (f64, f64) {
 
 /// Raw counts (possibly resampled, so not integers).
 pub type Counts = Image<f32>;
+
+/// Raw counts of the sensor grid → FPN-suppressed (`params.fpn`), undistorted counts of the
+/// pinhole grid: what [`preprocess`] takes. (Stripes are removed before undistortion, where
+/// each is still one column.)
+pub fn sensor_to_pinhole(raw: &Counts, undistorter: &Undistorter, params: &PreprocessParams) -> Counts {
+    undistorter.bilinear(&suppress(raw, &params.fpn))
+}
 
 /// The 8-bit image after rescaling (steps 1–3), before CLAHE.
 pub fn rescale(raw: &Counts, radiometry: &Radiometry, params: &PreprocessParams) -> Gray8 {

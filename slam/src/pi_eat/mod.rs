@@ -27,7 +27,7 @@ pub use config::{Ablation, AblationSwitch, OutputParams, PiEatConfig, ABLATION_S
 pub use outputs::{FrameLog, PiEatOutput, Timing};
 
 use crate::frontend::imgproc::Image;
-use crate::frontend::preprocess::{preprocess, Counts};
+use crate::frontend::preprocess::{preprocess, sensor_to_pinhole, Counts};
 use crate::frontend::undistort::{intrinsics, Undistorter};
 use crate::mapping::map_state::{ids_of, median_depth_m, Keyframe, MapState};
 use crate::mapping::rendering_modules::MapRenderer;
@@ -122,22 +122,19 @@ impl PiEatSlam {
         })
     }
 
-    /// §IV.A: undistortion and preprocessing.
+    /// §IV.A: stripe FPN suppression, undistortion and preprocessing.
     fn observation(&mut self, frame: &mut Frame) -> Result<Observation> {
         let start = Instant::now();
         let (w, h) = (self.view.intrinsics.width, self.view.intrinsics.height);
         let raw = &frame.raw;
-        let counts = self.undistorter.bilinear(&Counts {
-            width: raw.width,
-            height: raw.height,
-            data: raw.data.iter().map(|&v| f32::from(v)).collect(),
-        });
-        if (counts.width, counts.height) != (w, h) {
+        if (raw.width, raw.height) != (w, h) {
             return Err(SlamError::Invalid(format!(
                 "frame {}: {}×{} image, calibration says {w}×{h}",
                 frame.record.index, raw.width, raw.height
             )));
         }
+        let raw = Counts { width: raw.width, height: raw.height, data: raw.data.iter().map(|&v| f32::from(v)).collect() };
+        let counts = sensor_to_pinhole(&raw, &self.undistorter, &self.config.preprocess);
         let depth_m = match frame.depth_m.take() {
             Some(d) => self.undistorter.nearest(&Image { width: d.width, height: d.height, data: d.data }).data,
             None => vec![f32::NAN; w * h],
