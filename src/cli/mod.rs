@@ -2,6 +2,7 @@
 //! struct with a `run` method; [`main`] parses and dispatches.
 
 mod bench;
+mod fpn_edges;
 mod generate;
 mod harness;
 mod image;
@@ -49,6 +50,8 @@ enum Command {
     MapInfo(maps::MapInfoArgs),
     /// Measure PI-EAT-SLAM per component on a sequence (median of several runs).
     BenchSlam(slam::BenchSlamArgs),
+    /// Count the edge features that sit on fixed-pattern noise (simulated sequences), without and with FPN suppression.
+    FpnEdges(fpn_edges::FpnEdgesArgs),
     /// Measure the rasterizer: forward and forward + backward, 10k/50k/200k Gaussians.
     BenchRasterizer(bench::BenchRasterizerArgs),
     /// Print the band radiance L(T) (W·m⁻²·sr⁻¹) and dL/dT of blackbody temperatures (K).
@@ -74,6 +77,7 @@ pub fn main() -> Result<()> {
         Command::MapConvert(args) => args.run(),
         Command::MapInfo(args) => args.run(),
         Command::BenchSlam(args) => args.run(),
+        Command::FpnEdges(args) => args.run(),
         Command::BenchRasterizer(args) => args.run(),
         Command::Radiance(args) => args.run(),
         Command::Bench(args) => args.run(),
