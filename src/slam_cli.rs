@@ -117,16 +117,21 @@ pub fn config_text(options: &SlamOptions, check: impl Fn(&Path, &str) -> std::re
 /// Loads the configuration: the file (if any), then the `--set` overrides.
 pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
     let (path, text) = config_text(options, |p, t| PiEatConfig::from_toml(p, t).map(|_| ()).map_err(|e| e.to_string()))?;
-    PiEatConfig::from_toml(&path, &text)
-        .map_err(|e| HarnessError::Other(if options.set.is_empty() { e.to_string() } else { format!("{e} (with --set overrides)") }))
+    PiEatConfig::from_toml(&path, &text).map_err(|e| {
+        HarnessError::Other(if options.set.is_empty() {
+            e.to_string()
+        } else {
+            format!("{e} (with --set {})", options.set.join(", --set "))
+        })
+    })
 }
 
 fn frames_csv(output: &PiEatOutput) -> String {
-    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians,gap_frames\n");
+    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians,gap_frames,edges,median_gradient,canny_high\n");
     for f in &output.frames {
         let _ = writeln!(
             text,
-            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{},{:.2}",
+            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{},{:.2},{},{},{:.1}",
             f.frame,
             f.timestamp_ns,
             f.inliers,
@@ -139,7 +144,10 @@ fn frames_csv(output: &PiEatOutput) -> String {
             f.first_jump_deg,
             u8::from(f.keyframe),
             f.gaussians,
-            f.gap_frames
+            f.gap_frames,
+            f.edges,
+            f.median_gradient,
+            f.canny_high
         );
     }
     text

@@ -24,8 +24,13 @@ use std::path::Path;
 /// Loads the configuration: the file (if any), then the `--set` overrides.
 pub fn load_config(options: &SlamOptions) -> Result<TrgsConfig> {
     let (path, text) = config_text(options, |p, t| TrgsConfig::from_toml(p, t).map(|_| ()).map_err(|e| e.to_string()))?;
-    TrgsConfig::from_toml(&path, &text)
-        .map_err(|e| HarnessError::Other(if options.set.is_empty() { e.to_string() } else { format!("{e} (with --set overrides)") }))
+    TrgsConfig::from_toml(&path, &text).map_err(|e| {
+        HarnessError::Other(if options.set.is_empty() {
+            e.to_string()
+        } else {
+            format!("{e} (with --set {})", options.set.join(", --set "))
+        })
+    })
 }
 
 fn frames_csv(output: &TrgsOutput) -> String {

@@ -7,8 +7,20 @@
 //! (Eq. 7) at p_track and p_gt differ by θ < τ_angle (Eq. 9). Each match carries the residual
 //! r = ‖p_gt − p_rend‖·arccos(n(p_rend)·n(p_gt)) (Eq. 10); the loss is mean r² over inliers
 //! (Eq. 11). The pose optimisation that uses these matches lives in [`crate::pi_eat::tracking`].
+//!
+//! **Noise-adaptive Canny thresholds** (not in the paper; `noise_factor`, 0 switches it off).
+//! CLAHE equalises contrast per tile, so on a view of low contrast (a blank wall 5 m away, a
+//! facade at air temperature) it lifts the temporal noise until a third of the pixels pass
+//! Canny's fixed thresholds: edges that are not the scene's, do not repeat from frame to frame,
+//! and still yield hundreds of "inliers" because a dense edge map always has an edge within a
+//! pixel of any KLT track. The median L1 Sobel magnitude of the image is the noise gauge (edges
+//! are a small minority of the pixels of a textured view, so the median is set by its flat
+//! regions; on a view of noise it is the noise), and both thresholds are scaled by
+//! clamp(k · median / high, 1, `noise_max_scale`): unchanged where the median is low, raised
+//! above the noise where it is not, so a low-contrast view gives its few real edges (a facade's
+//! window outlines) instead of thousands of noise edges that outvote them.
 
-use crate::frontend::imgproc::canny::{canny_from_sobel, gradient_normals, sobel, CannyParams};
+use crate::frontend::imgproc::canny::{canny_from_sobel, gradient_normals, sobel, CannyParams, Sobel};
 use crate::frontend::imgproc::klt::{track, KltParams, Pyramid};
 use crate::frontend::imgproc::{Gray8, Image};
 
@@ -26,12 +38,56 @@ pub struct GeKltParams {
     pub klt: KltParams,
     /// At most this many rendered edge points are tracked (evenly subsampled).
     pub max_points: usize,
+    /// k of the noise-adaptive thresholds: Canny's thresholds are scaled by
+    /// clamp(k · median L1 gradient / `canny.high`, 1, `noise_max_scale`) per image (0: the fixed thresholds). 4 as
+    /// measured on the generalisation suite's tune half (BENCHMARKS.md, issue 14): the indoor
+    /// views have medians of 28–32 and keep the paper's thresholds; the courtyard facades (≈ 90)
+    /// get 2.5× — the sunlit facade walk 5.06 → 3.17 cm (k = 3: 4.79 cm; k = 6: 26.6 cm, 21 frames
+    /// lost, its window outlines thinned out).
+    pub noise_factor: f64,
+    /// The thresholds are raised at most this many times. 2.5 as measured: on a nearly blank
+    /// room (median 214) the uncapped 5.7× left 5–70 inliers and 57 of 120 frames lost
+    /// (1.85 → 3.11 cm), capped at 2.5× none lost (1.89 cm): where the room's depth constrains the
+    /// pose, a frame with a few noise edges is still tracked; the facades need 2.4×.
+    pub noise_max_scale: f64,
 }
 
 impl Default for GeKltParams {
     fn default() -> Self {
-        Self { tau_dist_px: 25.0, tau_angle_deg: 45.0, canny: CannyParams::default(), klt: KltParams::default(), max_points: 600 }
+        Self {
+            tau_dist_px: 25.0,
+            tau_angle_deg: 45.0,
+            canny: CannyParams::default(),
+            klt: KltParams::default(),
+            max_points: 600,
+            noise_factor: 4.0,
+            noise_max_scale: 2.5,
+        }
     }
+}
+
+/// The median L1 Sobel magnitude |gx| + |gy| of an image: its gradient noise gauge.
+pub fn median_gradient_l1(s: &Sobel) -> f64 {
+    // A histogram, not a sort: the magnitudes of 8-bit Sobel derivatives are integers in 0..=2040.
+    let mut histogram = vec![0usize; 2041];
+    for (x, y) in s.gx.data.iter().zip(&s.gy.data) {
+        histogram[((x.abs() + y.abs()) as usize).min(2040)] += 1;
+    }
+    let half = s.gx.data.len().div_ceil(2);
+    let mut seen = 0;
+    for (magnitude, count) in histogram.iter().enumerate() {
+        seen += count;
+        if seen >= half.max(1) {
+            return magnitude as f64;
+        }
+    }
+    0.0
+}
+
+/// Canny's thresholds for an image whose median L1 gradient is `median_gradient`.
+pub fn adapted_canny(params: &GeKltParams, median_gradient: f64) -> CannyParams {
+    let scale = (params.noise_factor * median_gradient / params.canny.high.max(1.0)).clamp(1.0, params.noise_max_scale.max(1.0));
+    CannyParams { low: params.canny.low * scale, high: params.canny.high * scale }
 }
 
 /// One image's edge features: Canny edges, unit normals, the nearest-edge map.
@@ -45,16 +101,22 @@ pub struct EdgeImage {
     pub normals: Image<[f32; 2]>,
     /// KLT pyramid.
     pub pyramid: Pyramid,
+    /// The median L1 Sobel magnitude (the noise gauge).
+    pub median_gradient: f64,
+    /// The Canny thresholds used (the configured ones, or raised above the noise).
+    pub canny: CannyParams,
 }
 
 impl EdgeImage {
     /// Extracts the features of `image`.
     pub fn new(image: Gray8, params: &GeKltParams) -> Self {
         let s = sobel(&image);
-        let edge_map = canny_from_sobel(&s, &params.canny);
+        let median_gradient = median_gradient_l1(&s);
+        let canny = adapted_canny(params, median_gradient);
+        let edge_map = canny_from_sobel(&s, &canny);
         let edges = crate::frontend::imgproc::canny::edge_points(&edge_map);
         let pyramid = Pyramid::new(&image, params.klt.max_level);
-        Self { image, edges, normals: gradient_normals(&s), pyramid }
+        Self { image, edges, normals: gradient_normals(&s), pyramid, median_gradient, canny }
     }
 }
 
@@ -310,5 +372,48 @@ mod tests {
         let tight = GeKltParams { tau_dist_px: 2.0, ..params };
         let (matches, _) = match_edges(&rendered, &observed, &NearestEdge::new(96, 80, &observed.edges), &tight);
         assert!(matches.is_empty());
+    }
+
+    /// A deterministic image: `base(x, y)` plus uniform noise of ± `amplitude`.
+    fn noisy(base: impl Fn(usize, usize) -> f32, amplitude: f32) -> Gray8 {
+        let (w, h) = (160, 128);
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let data = (0..w * h)
+            .map(|i| {
+                state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                let u = (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0;
+                (base(i % w, i / w) + amplitude * u).round().clamp(0.0, 255.0) as u8
+            })
+            .collect();
+        Gray8 { width: w, height: h, data }
+    }
+
+    #[test]
+    fn canny_thresholds_rise_above_the_noise_and_only_there() {
+        let params = GeKltParams::default();
+        // The median of |gx| + |gy|, exactly: a ramp of 3 per column has |gx| = 8 · 3 = 24
+        // everywhere inside and 12 on the two replicated border columns.
+        let ramp = Gray8 { width: 40, height: 10, data: (0..400).map(|i| (i % 40 * 3) as u8).collect() };
+        assert_eq!(median_gradient_l1(&sobel(&ramp)), 24.0);
+        // A textured view with faint noise keeps the paper's thresholds and its edges.
+        let squares = |x: usize, y: usize| if (x / 20 + y / 20).is_multiple_of(2) { 60.0 } else { 190.0 };
+        let clean = EdgeImage::new(noisy(squares, 3.0), &params);
+        assert_eq!(clean.canny, params.canny, "median {}", clean.median_gradient);
+        let fixed = EdgeImage::new(noisy(squares, 3.0), &GeKltParams { noise_factor: 0.0, ..params });
+        assert_eq!(clean.edges, fixed.edges);
+        // A view of noise alone (a blank wall after CLAHE): the fixed thresholds find edges in
+        // a large share of the pixels, the adapted ones few.
+        let blank = |_: usize, _: usize| 128.0;
+        let fixed = EdgeImage::new(noisy(blank, 25.0), &GeKltParams { noise_factor: 0.0, ..params });
+        let adapted = EdgeImage::new(noisy(blank, 25.0), &params);
+        let pixels = 160 * 128;
+        assert!(fixed.edges.len() * 5 > pixels, "{}", fixed.edges.len());
+        assert!(adapted.edges.len() * 50 < fixed.edges.len(), "{} -> {}", fixed.edges.len(), adapted.edges.len());
+        let scale = adapted.canny.high / params.canny.high;
+        assert!(scale > 1.5 && (adapted.canny.low / params.canny.low - scale).abs() < 1e-12, "{:?}", adapted.canny);
+        // The same noise on the squares: their outlines are still found.
+        let textured = EdgeImage::new(noisy(squares, 25.0), &params);
+        let on_outline = textured.edges.iter().filter(|&&[x, y]| x % 20 <= 1 || x % 20 >= 19 || y % 20 <= 1 || y % 20 >= 19).count();
+        assert!(on_outline * 10 >= textured.edges.len() * 9 && on_outline > 1500, "{on_outline} of {}", textured.edges.len());
     }
 }

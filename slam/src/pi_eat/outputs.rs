@@ -34,6 +34,13 @@ pub struct FrameLog {
     /// The time since the last tracked frame in frame periods when it was a gap (NUC freeze,
     /// dropped or lost frames; `pi_eat::gaps`), else 0.
     pub gap_frames: f64,
+    /// Canny edge pixels of the observed image.
+    pub edges: usize,
+    /// The median L1 Sobel magnitude of the observed image (`ge_klt`'s noise gauge).
+    pub median_gradient: f64,
+    /// Canny's high threshold on the observed image (raised above its noise where
+    /// `ge_klt.noise_factor` > 0).
+    pub canny_high: f64,
     /// Time of tracking's stages (every attempt).
     pub track_timing: TrackTiming,
     /// Became a keyframe.
@@ -56,6 +63,9 @@ impl FrameLog {
             first_jump_m: 0.0,
             first_jump_deg: 0.0,
             gap_frames: 0.0,
+            edges: 0,
+            median_gradient: 0.0,
+            canny_high: 0.0,
             first_inliers: 0,
             track_timing: TrackTiming::default(),
             keyframe: false,
