@@ -7,7 +7,8 @@
 //! - the **observed image** is the frame through PI-EAT-SLAM's front end with the given
 //!   preprocessing ([`sensor_to_pinhole`]: FPN suppression as configured, undistortion; then
 //!   [`preprocess`]: S-B rescaling, CLAHE, bilateral), and its **edges** are the Canny edge
-//!   pixels GE-KLT matches against ([`EdgeImage`]);
+//!   pixels GE-KLT matches against ([`EdgeImage`], thresholds raised above the image's noise
+//!   by `ge_klt.noise_factor`; every reference below gets its edges the same way);
 //! - the **scene reference** is the same frame with the ground-truth FPN offsets subtracted
 //!   from its raw counts (raw − fpn: the counterfactual frame without FPN, with the very same
 //!   scene, blur, temporal noise, gain non-uniformity and defects — the simulator's
@@ -40,7 +41,7 @@ use crate::error::{HarnessError, Result};
 use isotherm_sequence::layout::GT_FPN_DIR;
 use isotherm_sequence::Sequence;
 use isotherm_slam::frontend::fpn_suppression::{suppress, FpnSuppressionParams};
-use isotherm_slam::frontend::ge_klt::{match_edges, EdgeImage, GeKltParams, NearestEdge};
+use isotherm_slam::frontend::ge_klt::{adapted_canny, match_edges, median_gradient_l1, EdgeImage, GeKltParams, NearestEdge};
 use isotherm_slam::frontend::imgproc::canny::{canny_from_sobel, edge_points, sobel};
 use isotherm_slam::frontend::preprocess::{preprocess, sensor_to_pinhole, Counts, PreprocessParams};
 use isotherm_slam::frontend::undistort::Undistorter;
@@ -251,7 +252,12 @@ pub fn measure(
         let raw_counts = Counts { width: w, height: h, data: raw.data.iter().map(|&v| f32::from(v)).collect() };
         let clean = Counts { width: w, height: h, data: raw.data.iter().zip(&fpn.data).map(|(&v, &o)| f32::from(v) - o).collect() };
         let observed = EdgeImage::new(front_end(&raw_counts, preprocess_params), ge_klt);
-        let canny = |image: &isotherm_slam::frontend::imgproc::Gray8| edge_points(&canny_from_sobel(&sobel(image), &ge_klt.canny));
+        // The references' edges as the front end finds them: thresholds adapted to each image's
+        // own noise (`ge_klt.noise_factor`), as the observed image's are.
+        let canny = |image: &isotherm_slam::frontend::imgproc::Gray8| {
+            let s = sobel(image);
+            edge_points(&canny_from_sobel(&s, &adapted_canny(ge_klt, median_gradient_l1(&s))))
+        };
         let reference = front_end(&clean, preprocess_params);
         let unsuppressed = if preprocess_params.fpn.enabled { front_end(&clean, &scene_params) } else { reference.clone() };
         let (reference_edges, scene_edges) = (canny(&reference), canny(&unsuppressed));
