@@ -6,12 +6,10 @@
 //! refuses a sequence without ground-truth FPN images.
 
 mod common;
-use common::TempDir;
+use common::{isotherm, s, TempDir};
 use isotherm::fpn_edges::{measure, FpnEdgeOptions};
 use isotherm_sequence::Sequence;
 use isotherm_slam::pi_eat::PiEatConfig;
-use std::path::Path;
-use std::process::Command;
 
 const SCENARIO: &str = r#"
 name = "fpn-front-end"
@@ -62,17 +60,6 @@ netd_k = 0.04
 [output]
 rosbag = false
 "#;
-
-fn isotherm(args: &[&str]) -> (bool, String, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_isotherm")).args(args).output().unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "panic: {stderr}");
-    (output.status.success(), String::from_utf8_lossy(&output.stdout).into_owned(), stderr)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 #[test]
 fn fpn_suppression_cuts_fpn_edges_five_fold_on_a_strong_fpn_sequence() {

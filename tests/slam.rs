@@ -3,9 +3,8 @@
 //! and 2 threads, and a bad configuration is rejected with its file, line and key.
 
 mod common;
-use common::TempDir;
+use common::{isotherm, s, TempDir};
 use std::path::Path;
-use std::process::Command;
 
 const SCENARIO: &str = r#"
 name = "slam-smoke"
@@ -33,17 +32,6 @@ hfov_deg = 50.0
 [depth]
 enabled = true
 "#;
-
-fn isotherm(args: &[&str]) -> (bool, String, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_isotherm")).args(args).output().unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "panic: {stderr}");
-    (output.status.success(), String::from_utf8_lossy(&output.stdout).into_owned(), stderr)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 fn ate_rmse_m(sequence: &Path, trajectory: &Path) -> f64 {
     let (ok, out, err) = isotherm(&["score", "--sequence", s(sequence), "--estimate", s(trajectory)]);

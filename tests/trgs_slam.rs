@@ -5,9 +5,8 @@
 //! threads, and a bad configuration is rejected with its file, line and key.
 
 mod common;
-use common::TempDir;
+use common::{isotherm, s, TempDir};
 use std::path::Path;
-use std::process::Command;
 
 const SCENARIO: &str = r#"
 name = "trgs-smoke"
@@ -35,17 +34,6 @@ hfov_deg = 50.0
 [imu]
 rate_hz = 200.0
 "#;
-
-fn isotherm(args: &[&str]) -> (bool, String, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_isotherm")).args(args).output().unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "panic: {stderr}");
-    (output.status.success(), String::from_utf8_lossy(&output.stdout).into_owned(), stderr)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// ATE RMSE under Sim(3), m.
 fn sim3_ate_m(sequence: &Path, trajectory: &Path, json: &Path) -> f64 {

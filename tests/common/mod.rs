@@ -2,6 +2,20 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Runs the `isotherm` binary: (success, stdout, stderr); a panic fails the test.
+pub fn isotherm(args: &[&str]) -> (bool, String, String) {
+    let output = Command::new(env!("CARGO_BIN_EXE_isotherm")).args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "panic: {stderr}");
+    (output.status.success(), String::from_utf8_lossy(&output.stdout).into_owned(), stderr)
+}
+
+/// A path as `&str` (test paths are UTF-8).
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
 
 /// A fresh temporary directory, removed on drop.
 pub struct TempDir(pub PathBuf);
