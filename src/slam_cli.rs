@@ -127,11 +127,11 @@ pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
 }
 
 fn frames_csv(output: &PiEatOutput) -> String {
-    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians,gap_frames,edges,median_gradient,canny_high\n");
+    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians,gap_frames,edges,median_gradient,canny_high,depth_conditioning,edge_repeatability\n");
     for f in &output.frames {
         let _ = writeln!(
             text,
-            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{},{:.2},{},{},{:.1}",
+            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{},{:.2},{},{},{:.1},{:.4},{:.3}",
             f.frame,
             f.timestamp_ns,
             f.inliers,
@@ -147,7 +147,9 @@ fn frames_csv(output: &PiEatOutput) -> String {
             f.gap_frames,
             f.edges,
             f.median_gradient,
-            f.canny_high
+            f.canny_high,
+            f.depth_conditioning,
+            f.edge_repeatability
         );
     }
     text

@@ -18,6 +18,7 @@ pub mod config;
 pub mod gaps;
 pub mod keyframes;
 mod mapper;
+pub mod observability;
 pub mod outputs;
 pub mod photometric;
 mod relocalisation;
@@ -38,6 +39,7 @@ use crate::{GaussianMap, Result, SlamError};
 use isotherm_sequence::{Calibration, Pose, Radiometry, Sequence, StampedPose};
 use keyframes::{should_insert, unmapped_fraction, update_window, Candidate, LastKeyframe};
 use mapper::Mapper;
+use observability::EdgeCloud;
 use relocalisation::{track_frame, Starts};
 use std::sync::Arc;
 use std::time::Instant;
@@ -93,6 +95,8 @@ pub struct PiEatSlam {
     output: SlamOutput,
     /// 1 / the calibration's frame rate, s (the gap measure before the median interval is known).
     nominal_period_s: f64,
+    /// The last frame's edges with depth and its camera_from_world (for `observability`).
+    previous_edges: Option<(EdgeCloud, Pose)>,
 }
 
 impl PiEatSlam {
@@ -118,6 +122,7 @@ impl PiEatSlam {
             render_requests: Vec::new(),
             output: SlamOutput::default(),
             nominal_period_s: 1.0 / cam.thermal.frame_rate_hz.max(1e-9),
+            previous_edges: None,
             config,
         })
     }
@@ -178,6 +183,18 @@ impl PiEatSlam {
         self.timing.tracking_ms += start.elapsed().as_secs_f64() * 1e3;
         self.stages += log.track_timing;
         pose
+    }
+
+    /// The frame's depth conditioning and edge repeatability ([`observability`]), logged only.
+    fn log_observability(&mut self, obs: &Observation, camera_from_world: &Pose, log: &mut FrameLog) {
+        let (k, t) = (&self.view.intrinsics, &obs.tracking);
+        log.depth_conditioning = observability::depth_conditioning(k, &t.depth_m);
+        if let Some((cloud, previous)) = &self.previous_edges {
+            let current_from_previous = camera_from_world * previous.inverse();
+            log.edge_repeatability =
+                observability::edge_repeatability(k, cloud, &current_from_previous, &t.edges.edges, &t.nearest, 1.0).unwrap_or(f64::NAN);
+        }
+        self.previous_edges = Some((EdgeCloud::new(k, &t.edges.edges, &t.depth_m), *camera_from_world));
     }
 
     /// The newest tracked frames (times, world_from_camera, lost), for the gap prediction.
@@ -288,6 +305,7 @@ impl System for PiEatSlam {
         let obs = self.observation(&mut frame)?;
         let mut log = FrameLog::new(frame.record, self.snapshot.map.len());
         let pose = self.track(&obs, frame.record.timestamp_ns, &mut log);
+        self.log_observability(&obs, &pose, &mut log);
         let start = Instant::now();
         if self.wants_keyframe(frame.record.index, &obs, &pose, log.lost) {
             self.insert_keyframe(&frame, &obs, &pose)?;

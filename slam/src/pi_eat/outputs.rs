@@ -41,6 +41,11 @@ pub struct FrameLog {
     /// Canny's high threshold on the observed image (raised above its noise where
     /// `ge_klt.noise_factor` > 0).
     pub canny_high: f64,
+    /// λ_min / λ_max of the observed depth's mean n nᵀ (`observability::depth_conditioning`).
+    pub depth_conditioning: f64,
+    /// Share of the previous frame's edges found again under the estimated motion
+    /// (`observability::edge_repeatability`; NaN on the first frame).
+    pub edge_repeatability: f64,
     /// Time of tracking's stages (every attempt).
     pub track_timing: TrackTiming,
     /// Became a keyframe.
@@ -66,6 +71,8 @@ impl FrameLog {
             edges: 0,
             median_gradient: 0.0,
             canny_high: 0.0,
+            depth_conditioning: 0.0,
+            edge_repeatability: f64::NAN,
             first_inliers: 0,
             track_timing: TrackTiming::default(),
             keyframe: false,

@@ -1,0 +1,239 @@
+//! # Observability of a tracked frame (issue 14, item 4): logged per frame, not yet acted on
+//!
+//! PI-EAT-SLAM's pose comes from edges and depth (Eq. 13). Two ways a frame can leave a
+//! direction of motion unconstrained while still reporting hundreds of GE-KLT inliers:
+//!
+//! - **Depth degeneracy.** The point-to-plane depth term (Eq. 12) constrains a translation t
+//!   only through the surface normals n it sees: its translational information is
+//!   Σ n nᵀ. A single plane leaves the two in-plane directions free, a wall above a floor the
+//!   direction of their intersection line. [`depth_conditioning`] is λ_min / λ_max of the mean
+//!   n nᵀ of the observed depth image's own normals (central differences of its 8 × 8 block
+//!   means, independent of the map): 0 for one plane or two, 1 for three orthogonal planes
+//!   seen equally.
+//! - **Edges that do not repeat.** CLAHE turns the temporal noise of a low-contrast view into
+//!   edges; they move with nothing. [`edge_repeatability`] warps the previous frame's edge
+//!   pixels (with their depth) by the estimated relative motion into this frame and counts the
+//!   share that lands within `tolerance_px` of one of this frame's edges: near 1 for scene
+//!   edges under a correct estimate, the edge density's chance level (≈ 9 × density for 1 px)
+//!   for noise edges whatever the estimate.
+//!
+//! A frame that is both depth-degenerate and edge-unrepeatable has a direction that nothing
+//! constrains (the shaded courtyard facade of `scenarios/thermal-depth-wide/`); today's lost
+//! rule (too few inliers) does not see it. These numbers are in `frames.csv` so that a rule
+//! can be measured before it is adopted.
+
+use crate::frontend::ge_klt::NearestEdge;
+use crate::frontend::MIN_VALID_DEPTH_M;
+use crate::raster::camera::Intrinsics;
+use isotherm_sequence::Pose;
+use nalgebra::{Matrix3, Point3, Vector3};
+
+/// A frame's edge pixels with valid depth, back-projected into its camera frame.
+#[derive(Debug, Clone, Default)]
+pub struct EdgeCloud {
+    /// The points, m.
+    pub points_in_camera: Vec<Vector3<f64>>,
+}
+
+fn back_project(k: &Intrinsics, x: usize, y: usize, depth_m: f64) -> Vector3<f64> {
+    Vector3::new((x as f64 + 0.5 - k.cx) / k.fx * depth_m, (y as f64 + 0.5 - k.cy) / k.fy * depth_m, depth_m)
+}
+
+impl EdgeCloud {
+    /// The edges of an image (`edges`, pixel coordinates) that have depth in `depth_m`.
+    pub fn new(k: &Intrinsics, edges: &[[usize; 2]], depth_m: &[f32]) -> Self {
+        let points_in_camera = edges
+            .iter()
+            .filter_map(|&[x, y]| {
+                let d = depth_m.get(y * k.width + x).copied().unwrap_or(f32::NAN);
+                (d > MIN_VALID_DEPTH_M).then(|| back_project(k, x, y, f64::from(d)))
+            })
+            .collect();
+        Self { points_in_camera }
+    }
+}
+
+/// The share of `previous`'s edge points that, moved by `current_from_previous` and projected,
+/// fall within `tolerance_px` of an edge of the current frame (`edges`, `nearest`); `None`
+/// when none projects into the image.
+pub fn edge_repeatability(
+    k: &Intrinsics,
+    previous: &EdgeCloud,
+    current_from_previous: &Pose,
+    edges: &[[usize; 2]],
+    nearest: &NearestEdge,
+    tolerance_px: f64,
+) -> Option<f64> {
+    let (mut inside, mut repeated) = (0usize, 0usize);
+    for p in &previous.points_in_camera {
+        let q = current_from_previous * Point3::from(*p);
+        if q.z <= f64::from(MIN_VALID_DEPTH_M) {
+            continue;
+        }
+        let (u, v) = (k.fx * q.x / q.z + k.cx - 0.5, k.fy * q.y / q.z + k.cy - 0.5);
+        let (x, y) = (u.round(), v.round());
+        if x < 0.0 || y < 0.0 || x >= k.width as f64 || y >= k.height as f64 {
+            continue;
+        }
+        inside += 1;
+        if let Some(i) = nearest.at(x as usize, y as usize) {
+            let [ex, ey] = edges[i];
+            if (ex as f64 - u).hypot(ey as f64 - v) <= tolerance_px {
+                repeated += 1;
+            }
+        }
+    }
+    (inside > 0).then(|| repeated as f64 / inside as f64)
+}
+
+/// The depth image is averaged over blocks of this many pixels square before its normals are
+/// taken: a depth sensor's noise (σ ≈ 5 cm at 5 m for the simulator's default) would make the
+/// normals of nearby pixels noise, and noise normals make any view look well conditioned.
+const BLOCK_PX: usize = 8;
+
+/// The mean back-projected point of each `BLOCK_PX` block whose pixels all have depth (row
+/// major, `None` elsewhere), and the block grid's size.
+fn block_points(k: &Intrinsics, depth_m: &[f32]) -> (Vec<Option<Vector3<f64>>>, usize, usize) {
+    let (bw, bh) = (k.width / BLOCK_PX, k.height / BLOCK_PX);
+    let mut blocks = vec![None; bw * bh];
+    for by in 0..bh {
+        for bx in 0..bw {
+            let mut sum = Vector3::zeros();
+            let mut complete = true;
+            'pixels: for y in by * BLOCK_PX..(by + 1) * BLOCK_PX {
+                for x in bx * BLOCK_PX..(bx + 1) * BLOCK_PX {
+                    let d = depth_m.get(y * k.width + x).copied().unwrap_or(f32::NAN);
+                    if !(d > MIN_VALID_DEPTH_M) {
+                        complete = false;
+                        break 'pixels;
+                    }
+                    sum += back_project(k, x, y, f64::from(d));
+                }
+            }
+            if complete {
+                blocks[by * bw + bx] = Some(sum / (BLOCK_PX * BLOCK_PX) as f64);
+            }
+        }
+    }
+    (blocks, bw, bh)
+}
+
+/// λ_min / λ_max of the mean n nᵀ of the depth image's surface normals: the cross products of
+/// central differences on the grid of `BLOCK_PX` block means (a difference longer than 20 % of
+/// the depth crosses a discontinuity and is skipped); 0 when fewer than 3 normals exist.
+pub fn depth_conditioning(k: &Intrinsics, depth_m: &[f32]) -> f64 {
+    let (blocks, bw, bh) = block_points(k, depth_m);
+    let at = |x: usize, y: usize| blocks[y * bw + x];
+    let mut sum = Matrix3::zeros();
+    let mut count = 0usize;
+    for y in 1..bh.saturating_sub(1) {
+        for x in 1..bw.saturating_sub(1) {
+            let (Some(p), Some(left), Some(right), Some(up), Some(down)) =
+                (at(x, y), at(x - 1, y), at(x + 1, y), at(x, y - 1), at(x, y + 1))
+            else {
+                continue;
+            };
+            let (a, b) = (right - left, down - up);
+            if a.norm() > 0.2 * p.z || b.norm() > 0.2 * p.z {
+                continue;
+            }
+            let n = a.cross(&b);
+            let norm = n.norm();
+            if norm > 0.0 {
+                let n = n / norm;
+                sum += n * n.transpose();
+                count += 1;
+            }
+        }
+    }
+    if count < 3 {
+        return 0.0;
+    }
+    let eigen = (sum / count as f64).symmetric_eigenvalues();
+    let (min, max) = (eigen.min(), eigen.max());
+    if max > 0.0 {
+        (min / max).max(0.0)
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn intrinsics() -> Intrinsics {
+        Intrinsics { fx: 100.0, fy: 100.0, cx: 40.0, cy: 30.0, width: 80, height: 60 }
+    }
+
+    /// The depth image of planes n·X = d (camera frame): the nearest one in front along each ray.
+    fn depth_of(k: &Intrinsics, planes: &[(Vector3<f64>, f64)]) -> Vec<f32> {
+        (0..k.width * k.height)
+            .map(|i| {
+                let ray = back_project(k, i % k.width, i / k.width, 1.0);
+                let t = planes
+                    .iter()
+                    .filter_map(|(n, d)| {
+                        let t = d / n.dot(&ray);
+                        (t > 0.0).then_some(t)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                if t.is_finite() {
+                    t as f32
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn depth_conditioning_sees_planes_and_corners() {
+        let k = intrinsics();
+        let wall = depth_of(&k, &[(Vector3::new(0.0, 0.0, 1.0), 3.0)]);
+        assert!(depth_conditioning(&k, &wall) < 1e-6);
+        // A floor below the wall (y down): still one free direction, along their line (x).
+        let floor = (Vector3::new(0.0, 1.0, 0.0), 1.0);
+        let wall_and_floor = depth_of(&k, &[(Vector3::new(0.0, 0.0, 1.0), 3.0), floor]);
+        assert!(depth_conditioning(&k, &wall_and_floor) < 1e-6);
+        // Two walls meeting in a vertical edge ahead and a floor: every direction seen.
+        let plane = |x: f64, y: f64, z: f64, d: f64| (Vector3::new(x, y, z).normalize(), d);
+        let planes = [plane(1.0, 0.0, 1.0, 2.0), plane(-1.0, 0.0, 1.0, 2.0), plane(0.0, 1.0, 1.0, 1.5)];
+        let room = depth_of(&k, &planes);
+        let conditioning = depth_conditioning(&k, &room);
+        assert!(conditioning > 0.05, "{conditioning}");
+        assert_eq!(depth_conditioning(&k, &vec![f32::NAN; 80 * 60]), 0.0);
+    }
+
+    #[test]
+    fn repeated_edges_repeat_and_random_ones_do_not() {
+        let k = intrinsics();
+        let depth = vec![2.0f32; 80 * 60];
+        // A square outline, seen again after a 5 cm shift (2.5 px at 2 m and f = 100 px).
+        let square: Vec<[usize; 2]> = (10..50).flat_map(|i| [[i, 10], [i, 49], [10, i], [49, i]]).collect();
+        let cloud = EdgeCloud::new(&k, &square, &depth);
+        assert_eq!(cloud.points_in_camera.len(), square.len());
+        let shift = Pose::translation(0.05, 0.0, 0.0);
+        let moved: Vec<[usize; 2]> = square.iter().map(|&[x, y]| [((x as f64) + 2.5).round() as usize, y]).collect();
+        let nearest = NearestEdge::new(80, 60, &moved);
+        let same = edge_repeatability(&k, &cloud, &shift, &moved, &nearest, 1.0).unwrap();
+        assert!(same > 0.95, "{same}");
+        // Under a wrong estimate (no motion) the vertical sides still match within 1 px only by chance.
+        let wrong = edge_repeatability(&k, &cloud, &Pose::identity(), &moved, &nearest, 1.0).unwrap();
+        assert!(wrong < 0.6, "{wrong}");
+        // Edges unrelated to the previous ones: a sparse random set.
+        let mut state = 12345u64;
+        let random: Vec<[usize; 2]> = (0..100)
+            .map(|_| {
+                state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                [((state >> 33) % 80) as usize, ((state >> 17) % 60) as usize]
+            })
+            .collect();
+        let nearest = NearestEdge::new(80, 60, &random);
+        let chance = edge_repeatability(&k, &cloud, &shift, &random, &nearest, 1.0).unwrap();
+        assert!(chance < 0.2, "{chance}");
+        // Nothing projects into the image: no figure.
+        let away = Pose::translation(0.0, 0.0, -5.0);
+        assert_eq!(edge_repeatability(&k, &cloud, &away, &moved, &nearest, 1.0), None);
+    }
+}
