@@ -40,15 +40,17 @@ pub struct GeKltParams {
     pub max_points: usize,
     /// k of the noise-adaptive thresholds: Canny's thresholds are scaled by
     /// clamp(k · median L1 gradient / `canny.high`, 1, `noise_max_scale`) per image (0: the fixed thresholds). 4 as
-    /// measured on the generalisation suite's tune half (BENCHMARKS.md, issue 14): the indoor
-    /// views have medians of 28–32 and keep the paper's thresholds; the courtyard facades (≈ 90)
-    /// get 2.5× — the sunlit facade walk 5.06 → 3.17 cm (k = 3: 4.79 cm; k = 6: 26.6 cm, 21 frames
-    /// lost, its window outlines thinned out).
+    /// measured on the generalisation suite's tune half (BENCHMARKS.md, issue 14): the desk,
+    /// person and room views (medians 24–36) keep the paper's thresholds, the half-sphere and
+    /// NUC sequences (72–78) get about 2×, the courtyard facades (90–96) 2.4–2.5× — the sunlit
+    /// facade walk 5.06 → 3.17 cm (k = 3: 4.79 cm; k = 6: 26.6 cm, 21 frames lost, its window
+    /// outlines thinned out).
     pub noise_factor: f64,
     /// The thresholds are raised at most this many times. 2.5 as measured: on a nearly blank
     /// room (median 214) the uncapped 5.7× left 5–70 inliers and 57 of 120 frames lost
-    /// (1.85 → 3.11 cm), capped at 2.5× none lost (1.89 cm): where the room's depth constrains the
-    /// pose, a frame with a few noise edges is still tracked; the facades need 2.4×.
+    /// (1.85 → 3.11 cm), capped at 2.5× none lost (1.89 cm): the room's few edges are real
+    /// (95 % of them found again in the next frame) and the cap keeps enough of them; the
+    /// facades need 2.4×.
     pub noise_max_scale: f64,
 }
 
