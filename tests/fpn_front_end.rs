@@ -6,40 +6,16 @@
 //! refuses a sequence without ground-truth FPN images.
 
 mod common;
-use common::{isotherm, s, TempDir};
+use common::{isotherm, office_orbit_scenario, s, TempDir};
 use isotherm::fpn_edges::{measure, FpnEdgeOptions};
 use isotherm_sequence::Sequence;
 use isotherm_slam::pi_eat::PiEatConfig;
 
-const SCENARIO: &str = r#"
-name = "fpn-front-end"
-seed = 7
-duration_s = 0.5
+fn scenario() -> String {
+    office_orbit_scenario("fpn-front-end", 0.5, [160, 128], FPN_EXTRA)
+}
 
-[scene]
-file = "builtin:office"
-
-[trajectory]
-speed = "medium"
-
-[trajectory.orbit]
-center_m = [0.0, 0.0, 0.9]
-radius_m = 2.2
-height_m = 1.5
-period_s = 20.0
-phase_deg = -90.0
-
-[trajectory.handheld]
-translation_rms_m = 0.006
-rotation_rms_deg = 0.6
-bandwidth_hz = 2.5
-
-[camera]
-rate_hz = 30.0
-width = 160
-height = 128
-hfov_deg = 50.0
-
+const FPN_EXTRA: &str = r#"
 [camera.microbolometer]
 tau_s = 0.008
 line_time_s = 55.6e-6
@@ -64,7 +40,7 @@ rosbag = false
 #[test]
 fn fpn_suppression_cuts_fpn_edges_five_fold_on_a_strong_fpn_sequence() {
     let dir = TempDir::new("fpn-front-end");
-    let scenario = dir.write("scenario.toml", SCENARIO);
+    let scenario = dir.write("scenario.toml", &scenario());
     let seq_dir = dir.path().join("seq");
     let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq_dir)]);
     assert!(ok, "{err}");

@@ -3,7 +3,7 @@
 //! and 2 threads, and a bad configuration is rejected with its file, line and key.
 
 mod common;
-use common::{isotherm, s, TempDir};
+use common::{isotherm, office_orbit_scenario, s, TempDir};
 use std::path::Path;
 
 const SCENARIO: &str = r#"
@@ -197,35 +197,11 @@ fn slam_reads_the_ros2_bag_as_it_reads_the_folder() {
 }
 
 /// A 0.5 s shutter correction mid-orbit: 15 frames frozen and skipped, 0.35 m travelled meanwhile.
-const GAP_SCENARIO: &str = r#"
-name = "slam-gap"
-seed = 7
-duration_s = 3.0
+fn gap_scenario() -> String {
+    office_orbit_scenario("slam-gap", 3.0, [320, 256], GAP_EXTRA)
+}
 
-[scene]
-file = "builtin:office"
-
-[trajectory]
-speed = "medium"
-
-[trajectory.orbit]
-center_m = [0.0, 0.0, 0.9]
-radius_m = 2.2
-height_m = 1.5
-period_s = 20.0
-phase_deg = -90.0
-
-[trajectory.handheld]
-translation_rms_m = 0.006
-rotation_rms_deg = 0.6
-bandwidth_hz = 2.5
-
-[camera]
-rate_hz = 30.0
-width = 320
-height = 256
-hfov_deg = 50.0
-
+const GAP_EXTRA: &str = r#"
 [camera.nuc]
 enabled = true
 interval_s = 1.5
@@ -239,7 +215,7 @@ enabled = true
 #[test]
 fn tracking_predicts_across_a_half_second_nuc_freeze() {
     let dir = TempDir::new("slam-gap");
-    let scenario = dir.write("gap.toml", GAP_SCENARIO);
+    let scenario = dir.write("gap.toml", &gap_scenario());
     let seq = dir.path().join("seq");
     let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq), "--no-rosbag", "--no-ground-truth-images"]);
     assert!(ok, "{err}");

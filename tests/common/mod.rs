@@ -73,3 +73,39 @@ line_time_s = 27.8e-6
 "#
     .to_owned()
 }
+
+/// The medium handheld office orbit of the SLAM tests (seed 7, 30 Hz, 50° HFOV) as TOML text,
+/// `extra` tables appended (camera sub-tables, depth, output).
+pub fn office_orbit_scenario(name: &str, duration_s: f64, [width, height]: [u32; 2], extra: &str) -> String {
+    format!(
+        r#"
+name = "{name}"
+seed = 7
+duration_s = {duration_s:?}
+
+[scene]
+file = "builtin:office"
+
+[trajectory]
+speed = "medium"
+
+[trajectory.orbit]
+center_m = [0.0, 0.0, 0.9]
+radius_m = 2.2
+height_m = 1.5
+period_s = 20.0
+phase_deg = -90.0
+
+[trajectory.handheld]
+translation_rms_m = 0.006
+rotation_rms_deg = 0.6
+bandwidth_hz = 2.5
+
+[camera]
+rate_hz = 30.0
+width = {width}
+height = {height}
+hfov_deg = 50.0
+{extra}"#
+    )
+}
