@@ -1,5 +1,5 @@
-//! `isotherm bench-rasterizer`: forward and forward + backward times of the CPU rasterizer on
-//! two synthetic maps — a SLAM-like room ([`surface_map`]) and a dense volume of large,
+//! `isotherm bench-rasterizer`: forward and forward + backward times of a rasterizer backend
+//! (CPU or wgpu) on a map written by `isotherm slam` and view (`--map`), or on two synthetic maps — a SLAM-like room ([`surface_map`]) and a dense volume of large,
 //! overlapping splats ([`volume_map`], the stress case) — median of several runs, each at 1 thread (the baseline) and at
 //! all cores in the same run; the microbolometer-aware render (`--microbolometer`, L rasters
 //! combined by per-pixel weights, [`microbolometer()`]); and `isotherm map-info`.
@@ -7,7 +7,7 @@
 use crate::bench::median;
 use isotherm_sequence::Pose;
 use isotherm_slam::microbolometer::{self, FrameInput, MicrobolometerParams, PixelWeights, UndistortionMap};
-use isotherm_slam::raster::{CpuRasterizer, PixelGrads, Rasterizer};
+use isotherm_slam::raster::{Backend, PixelGrads, Rasterizer};
 use isotherm_slam::{Gaussian, GaussianMap, Intrinsics, View};
 use nalgebra::{UnitQuaternion, Vector3};
 use std::fmt::Write as _;
@@ -91,62 +91,160 @@ pub fn volume_map(n: usize) -> GaussianMap<f32> {
     map
 }
 
-fn time_config(map: &GaussianMap<f32>, view: &View, runs: usize) -> (f64, f64, usize, usize) {
+/// Median times of one map and view on one backend.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CaseTiming {
+    /// The backend and, for the GPU, its adapter.
+    pub backend: String,
+    /// Forward, ms (median).
+    pub forward_ms: f64,
+    /// Forward + backward with the pose gradient, ms (median).
+    pub forward_backward_ms: f64,
+    /// Gaussians projected into the image.
+    pub visible: usize,
+    /// (splat, tile) pairs.
+    pub entries: usize,
+    /// Runs timed (after one warm-up).
+    pub runs: usize,
+}
+
+/// Times `runs` forward and forward + backward passes (intensity and depth gradients, as
+/// tracking uses them) after one warm-up run.
+pub fn time_case(backend: Backend, map: &GaussianMap<f32>, view: &View, runs: usize) -> isotherm_slam::Result<CaseTiming> {
     let n = view.intrinsics.width * view.intrinsics.height;
     let grad: Vec<f32> = (0..n).map(|i| ((i % 7) as f32 - 3.0) / n as f32).collect();
     let (mut fwd, mut both) = (Vec::new(), Vec::new());
     let (mut visible, mut entries) = (0, 0);
     for _ in 0..runs + 1 {
         let start = Instant::now();
-        let r = CpuRasterizer.render(map, view);
+        let r = backend.render(map, view)?;
         let t_fwd = start.elapsed().as_secs_f64();
-        let _ = CpuRasterizer.backward(map, view, &r, &PixelGrads { intensity: &grad, depth: &grad, opacity: &[] });
+        backend.backward(map, view, &r, &PixelGrads { intensity: &grad, depth: &grad, opacity: &[] })?;
         let t_both = start.elapsed().as_secs_f64();
         fwd.push(t_fwd);
         both.push(t_both);
         visible = r.state.visible.len();
-        entries = r.state.tiles.entries.len();
+        entries = r.state.entries();
     }
-    // The first run warms caches and allocators; it is not counted.
-    (median(fwd[1..].to_vec()) * 1e3, median(both[1..].to_vec()) * 1e3, visible, entries)
+    // The first run warms caches, allocators and (GPU) the buffer pool; it is not counted.
+    Ok(CaseTiming {
+        backend: backend.describe(),
+        forward_ms: median(fwd[1..].to_vec()) * 1e3,
+        forward_backward_ms: median(both[1..].to_vec()) * 1e3,
+        visible,
+        entries,
+        runs,
+    })
 }
 
-/// The benchmark table (Markdown), both scenes.
-pub fn rasterizer(scenes: &[String], counts: &[usize], runs: usize) -> String {
+/// The benchmark table (Markdown) on the synthetic scenes: the CPU at 1 thread (the
+/// baseline) and all cores, or the GPU once.
+pub fn rasterizer(scenes: &[String], counts: &[usize], runs: usize, backend: Backend) -> isotherm_slam::Result<String> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut out = String::from(
-        "| scene | resolution | Gaussians | visible | tile entries | threads | forward ms | forward + backward ms | speed-up vs 1 thread |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| backend | scene | resolution | Gaussians | visible | tile entries | threads | forward ms | forward + backward ms | speed-up vs 1 thread |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
+    let threads: &[usize] = if backend == Backend::Cpu { &[1, cores] } else { &[cores] };
     for scene in scenes.iter().map(String::as_str) {
         for (w, h) in [(320usize, 256usize), (640, 512)] {
             let view = View { intrinsics: Intrinsics::from_hfov(w, h, 60.0), camera_from_world: Pose::identity() };
             for &n in counts {
-                let map = if scene == "surface" { surface_map(n, &view.intrinsics) } else { volume_map(n) };
+                let map = synthetic_map(scene, n, &view.intrinsics);
                 let mut base = None;
-                for threads in [1, cores] {
-                    let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else { continue };
-                    let (f, b, visible, entries) = pool.install(|| time_config(&map, &view, runs));
+                for &t in threads {
+                    let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(t).build() else { continue };
+                    let c = pool.install(|| time_case(backend, &map, &view, runs))?;
+                    let (f, b) = (c.forward_ms, c.forward_backward_ms);
                     let speedup = base.map_or(1.0, |b0: f64| b0 / b);
                     base.get_or_insert(b);
-                    let _ =
-                        writeln!(out, "| {scene} | {w}×{h} | {n} | {visible} | {entries} | {threads} | {f:.2} | {b:.2} | {speedup:.2} |");
+                    let _ = writeln!(
+                        out,
+                        "| {} | {scene} | {w}×{h} | {n} | {} | {} | {t} | {f:.2} | {b:.2} | {speedup:.2} |",
+                        c.backend, c.visible, c.entries
+                    );
                 }
             }
         }
     }
-    out
+    Ok(out)
 }
 
-fn time_microbolometer(map: &GaussianMap<f32>, weights: &PixelWeights, intrinsics: Intrinsics, poses: &[Pose], runs: usize) -> (f64, f64) {
+/// [`surface_map`] or [`volume_map`] by name.
+pub fn synthetic_map(scene: &str, n: usize, intrinsics: &Intrinsics) -> GaussianMap<f32> {
+    if scene == "surface" {
+        surface_map(n, intrinsics)
+    } else {
+        volume_map(n)
+    }
+}
+
+/// A view for `bench-rasterizer --map` and the gsplat comparison (`benches/gsplat_same_map.py`):
+/// pinhole intrinsics and camera_from_world (4×4, row-major; it maps world points into the
+/// camera, as gsplat's `viewmats`).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct ViewFile {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Focal length x, px.
+    pub fx: f64,
+    /// Focal length y, px.
+    pub fy: f64,
+    /// Principal point x, px.
+    pub cx: f64,
+    /// Principal point y, px.
+    pub cy: f64,
+    /// camera_from_world, row-major.
+    pub camera_from_world: [[f64; 4]; 4],
+}
+
+impl ViewFile {
+    /// From a view.
+    pub fn from_view(v: &View) -> Self {
+        let m = v.camera_from_world.to_homogeneous();
+        let k = &v.intrinsics;
+        Self {
+            width: k.width,
+            height: k.height,
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            camera_from_world: std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)])),
+        }
+    }
+
+    /// The view (the rotation re-orthonormalised).
+    pub fn to_view(&self) -> View {
+        let m = &self.camera_from_world;
+        let r = nalgebra::Matrix3::from_fn(|i, j| m[i][j]);
+        let rotation = UnitQuaternion::from_matrix(&r);
+        let translation = nalgebra::Translation3::new(m[0][3], m[1][3], m[2][3]);
+        View {
+            intrinsics: Intrinsics { fx: self.fx, fy: self.fy, cx: self.cx, cy: self.cy, width: self.width, height: self.height },
+            camera_from_world: Pose::from_parts(translation, rotation),
+        }
+    }
+}
+
+fn time_microbolometer(
+    backend: Backend,
+    map: &GaussianMap<f32>,
+    weights: &PixelWeights,
+    intrinsics: Intrinsics,
+    poses: &[Pose],
+    runs: usize,
+) -> (f64, f64) {
     let n = weights.raw_width * weights.raw_height;
     let grad: Vec<f32> = (0..n).map(|i| ((i % 7) as f32 - 3.0) / n as f32).collect();
     let frame = FrameInput::<f32> { intrinsics, poses, timestamp_ns: 0, offsets: None };
     let (mut fwd, mut both) = (Vec::new(), Vec::new());
     for _ in 0..runs + 1 {
         let start = Instant::now();
-        let Ok(r) = microbolometer::render(&CpuRasterizer, map, weights, &frame) else { return (f64::NAN, f64::NAN) };
+        let Ok(r) = microbolometer::render(&backend, map, weights, &frame) else { return (f64::NAN, f64::NAN) };
         let t_fwd = start.elapsed().as_secs_f64();
-        let _ = microbolometer::backward(&CpuRasterizer, map, weights, &frame, &r, &grad);
+        let _ = microbolometer::backward(&backend, map, weights, &frame, &r, &grad);
         fwd.push(t_fwd);
         both.push(start.elapsed().as_secs_f64());
     }
@@ -158,7 +256,7 @@ fn time_microbolometer(map: &GaussianMap<f32>, weights: &PixelWeights, intrinsic
 /// camera yawing at 2 rad/s in the [`surface_map`] room, τ 8 ms, 27.8 µs per row, `n`
 /// Gaussians, at 160×128 and 320×256, 1 thread and all cores; the sharp single raster (L = 1)
 /// for comparison.
-pub fn microbolometer(n: usize, runs: usize) -> String {
+pub fn microbolometer(n: usize, runs: usize, backend: Backend) -> String {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut out = String::from(
         "| resolution | Gaussians | rasters L | threads | forward ms | forward + backward ms | speed-up vs 1 thread |\n|---|---|---|---|---|---|---|\n",
@@ -178,7 +276,7 @@ pub fn microbolometer(n: usize, runs: usize) -> String {
             let mut base = None;
             for threads in [1, cores] {
                 let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else { continue };
-                let (f, b) = pool.install(|| time_microbolometer(&map, &weights, intrinsics, &poses, runs));
+                let (f, b) = pool.install(|| time_microbolometer(backend, &map, &weights, intrinsics, &poses, runs));
                 let speedup = base.map_or(1.0, |b0: f64| b0 / b);
                 base.get_or_insert(b);
                 let _ = writeln!(out, "| {w}×{h} | {n} | {l} | {threads} | {f:.2} | {b:.2} | {speedup:.2} |");

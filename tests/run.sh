@@ -15,6 +15,15 @@ if [ ! -x "$venv/bin/python" ] || ! cmp -s tests/requirements.txt "$venv/.requir
     cp tests/requirements.txt "$venv/.requirements"
 fi
 
+# The GPU rasterizer's tests run for real on a software Vulkan device (Mesa's lavapipe) where
+# there is no GPU; they fail, never skip, if no adapter is found.
+if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
+    echo "== installing the software Vulkan device (mesa-vulkan-drivers: lavapipe)"
+    sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq mesa-vulkan-drivers libvulkan1
+fi
+
 echo "== cargo fmt";    cargo fmt --all -- --check
 echo "== cargo clippy"; cargo clippy --workspace --all-targets -- -D warnings
 echo "== crate graph";  tests/check_crate_graph.sh

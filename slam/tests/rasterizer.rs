@@ -50,7 +50,7 @@ fn tiled_forward_equals_brute_force() {
         let v = view(w, h);
         let brute = reference::render(&map, &v);
         for (name, backend) in backends() {
-            let tiled = backend.render(&map, &v);
+            let tiled = backend.render(&map, &v).unwrap();
             assert_close(&tiled.intensity, &brute.intensity, 1e-5, &format!("{name} intensity"));
             assert_close(&tiled.depth, &brute.depth, 1e-5, &format!("{name} depth"));
             assert_close(&tiled.opacity, &brute.opacity, 1e-5, &format!("{name} opacity"));
@@ -123,7 +123,7 @@ fn gradients_match(backend: &dyn Rasterizer<f64>) {
         let map = scene(&mut rng, n, (-3.0, -1.3), (0.2, 0.9));
         let v = view(w, h);
         let loss = Loss::new(&mut rng, w * h);
-        let render = backend.render(&map, &v);
+        let render = backend.render(&map, &v).unwrap();
         let grads = PixelGrads { intensity: &loss.wc, depth: &loss.wd, opacity: &loss.wa };
         let g = backend.backward(&map, &v, &render, &grads).unwrap();
         let (_, base) = loss.eval(&map, &v);

@@ -10,7 +10,7 @@ use isotherm_slam::mapping::rendering_modules::MapRenderer;
 use isotherm_slam::pi_eat::gaps;
 use isotherm_slam::pi_eat::photometric::{track_photometric, PhotometricParams};
 use isotherm_slam::pi_eat::tracking::{render_to_u8, track, TrackingFrame, TrackingParams};
-use isotherm_slam::raster::{CpuRasterizer, Rasterizer};
+use isotherm_slam::raster::CpuRasterizer;
 use isotherm_slam::{GaussianMap, Intrinsics, View};
 use nalgebra::{Translation3, UnitQuaternion};
 
@@ -102,7 +102,8 @@ fn ge_klt_tracking_recovers_a_known_motion() {
     let start = Pose::identity();
     let (t0, r0) = errors(&start, &truth);
     let result =
-        track(&map, &MapRenderer::default(), &view, &frame, &start, &TrackingParams { outer_iterations: 3, ..Default::default() }, &ge);
+        track(&map, &MapRenderer::default(), &view, &frame, &start, &TrackingParams { outer_iterations: 3, ..Default::default() }, &ge)
+            .unwrap();
     let (t, r) = errors(&result.camera_from_world, &truth);
     assert!(result.inliers > 100 && !result.lost, "{} inliers, {:?}", result.inliers, result.stats);
     assert!(t < 0.1 * t0 && t < 3e-3 && r < 0.1 * r0, "from {t0:.4} m {r0:.3}° to {t:.5} m {r:.4}°");
@@ -115,7 +116,8 @@ fn ge_klt_tracking_recovers_a_known_motion() {
         &start,
         &TrackingParams { lambda_geo: 0.0, outer_iterations: 3, ..Default::default() },
         &ge,
-    );
+    )
+    .unwrap();
     let (t, r) = errors(&edges_only.camera_from_world, &truth);
     assert!(t < 0.25 * t0 && r < 0.25 * r0, "edges only: {t:.5} m {r:.4}°");
     // And the photometric baseline.
@@ -127,7 +129,8 @@ fn ge_klt_tracking_recovers_a_known_motion() {
         &frame.depth_m,
         &start,
         &PhotometricParams { iterations: 150, ..Default::default() },
-    );
+    )
+    .unwrap();
     let (t, r) = errors(&photo.camera_from_world, &truth);
     assert!(t < 0.5 * t0 && r < 0.5 * r0, "photometric: {t:.5} m {r:.4}°");
 }
@@ -148,7 +151,8 @@ fn depth_only_tracking_recovers_a_known_motion() {
         &start,
         &TrackingParams { lambda_ge_klt: 0.0, outer_iterations: 3, ..Default::default() },
         &ge,
-    );
+    )
+    .unwrap();
     let (t, r) = errors(&result.camera_from_world, &truth);
     assert!(t < 0.25 * t0 && r < 0.25 * r0, "depth only: from {t0:.4} m {r0:.3}° to {t:.5} m {r:.4}°");
 }
@@ -170,7 +174,8 @@ fn depth_only_tracking_recovers_motion_along_the_optical_axis() {
             &Pose::identity(),
             &TrackingParams { lambda_ge_klt: 0.0, outer_iterations: 3, ..Default::default() },
             &ge,
-        );
+        )
+        .unwrap();
         let (t, r) = errors(&result.camera_from_world, &truth);
         eprintln!("z motion {:?}: -> {:?}", truth.translation.vector.z, result.camera_from_world.translation.vector);
         assert!(t < 4e-3 && r < 0.1, "{t:.5} m {r:.4}°");
@@ -203,7 +208,7 @@ impl gaps::Searcher for Search<'_> {
 
     fn solve(&self, start: &Pose) -> Option<Self::Solution> {
         let params = TrackingParams::default();
-        let r = track(self.map, &MapRenderer::default(), &self.view, self.frame, start, &params, &GeKltParams::default());
+        let r = track(self.map, &MapRenderer::default(), &self.view, self.frame, start, &params, &GeKltParams::default()).unwrap();
         // Accepted as relocalisation accepts a start: not lost, within 5× the jump allowance.
         let (jump_m, jump_deg) = errors(&r.camera_from_world, start);
         (!r.lost && jump_m <= 5.0 * params.max_jump_m && jump_deg <= 5.0 * params.max_jump_deg).then_some(r)
@@ -226,7 +231,8 @@ fn the_gap_search_recovers_from_a_30_cm_10_degree_offset() {
     let prediction = offset * truth;
     let (t0, r0) = errors(&prediction, &truth);
     assert!((t0 - 0.3).abs() < 0.06 && (r0 - 10.0).abs() < 0.1, "{t0} m {r0}°");
-    let direct = track(&map, &MapRenderer::default(), &view, &frame, &prediction, &TrackingParams::default(), &GeKltParams::default());
+    let direct =
+        track(&map, &MapRenderer::default(), &view, &frame, &prediction, &TrackingParams::default(), &GeKltParams::default()).unwrap();
     let (t, r) = errors(&direct.camera_from_world, &truth);
     assert!(t > 0.05 || r > 2.0, "the solve from the prediction alone already converges ({t:.4} m {r:.3}°): the test means nothing");
     let search = Search { map: &map, view, frame: &frame, target: &target };

@@ -1,5 +1,6 @@
 //! `isotherm slam` (a system on a sequence folder or a ROS 2 bag) and `isotherm bench-slam`.
 
+use super::bench::BackendArg;
 use super::progress;
 use anyhow::Result;
 use isotherm::slam_cli::{self, SlamOptions, SystemChoice};
@@ -29,6 +30,9 @@ pub struct SlamArgs {
     /// Override a configuration key: KEY=VALUE (TOML value), repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
+    /// The rasterizer (`cpu` or `wgpu`; the same as `--set backend=…`).
+    #[arg(long, value_enum)]
+    backend: Option<BackendArg>,
     /// Also write the trajectory to this file.
     #[arg(long)]
     trajectory: Option<PathBuf>,
@@ -57,6 +61,7 @@ impl SlamArgs {
         if self.refine {
             set.push("refine.enabled=true".into());
         }
+        set.extend(self.backend.map(backend_override));
         let options = SlamOptions {
             config: self.config,
             set,
@@ -99,12 +104,25 @@ pub struct BenchSlamArgs {
     /// Configuration overrides KEY=VALUE.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
+    /// The rasterizer (`cpu` or `wgpu`; the same as `--set backend=…`).
+    #[arg(long, value_enum)]
+    backend: Option<BackendArg>,
+}
+
+/// `--backend X` as the override `backend="X"`.
+fn backend_override(b: BackendArg) -> String {
+    match b {
+        BackendArg::Cpu => "backend=\"cpu\"".into(),
+        BackendArg::Wgpu => "backend=\"wgpu\"".into(),
+    }
 }
 
 impl BenchSlamArgs {
     pub fn run(self) -> Result<()> {
         anyhow::ensure!(self.runs >= 1, "--runs must be at least 1");
-        let options = SlamOptions { set: self.set, system: self.system, ..Default::default() };
+        let mut set = self.set;
+        set.extend(self.backend.map(backend_override));
+        let options = SlamOptions { set, system: self.system, ..Default::default() };
         print!("{}", slam_cli::bench(&self.sequence, &options, self.runs)?);
         Ok(())
     }

@@ -14,6 +14,7 @@
 //! keyframes after their birth have been seen by fewer than `prune_min_views` keyframes, are
 //! removed. Random choices come from a counter-based hash of (seed, keyframe, iteration).
 
+use crate::error::Result;
 use crate::frontend::MIN_VALID_DEPTH_M;
 use crate::mapping::e_smooth::{edge_aware_smoothness, edge_weights, EdgeWeightParams};
 use crate::mapping::optim::{isotropic_loss, LearningRates, MapAdam, ScalarAdam};
@@ -353,10 +354,10 @@ impl MapState {
         acc: &mut GaussianMap<f32>,
         module_grads: &mut [f64; 2],
         timing: &mut MappingTiming,
-    ) -> f64 {
+    ) -> Result<f64> {
         let view = View { intrinsics: *intrinsics, camera_from_world: kf.camera_from_world };
         let rendering = &params.rendering;
-        let out = rendering.render(&self.backend, &self.map, &view, &self.modules);
+        let out = rendering.render(&self.backend, &self.map, &view, &self.modules)?;
         let render = &out.render;
         let (w, h) = (render.width, render.height);
         let m = (w * h) as f32;
@@ -388,12 +389,11 @@ impl MapState {
             / f64::from(valid)
             * params.lambda_depth;
         let grads = PixelGrads { intensity: &g_int, depth: &g_depth, opacity: &[] };
-        if let Ok((g, gm)) = rendering.backward(&self.backend, &self.map, &view, &out, &grads, &self.modules) {
-            add_into(acc, &g.map);
-            module_grads[0] += gm.extinction;
-            module_grads[1] += gm.conduction;
-        }
-        loss
+        let (g, gm) = rendering.backward(&self.backend, &self.map, &view, &out, &grads, &self.modules)?;
+        add_into(acc, &g.map);
+        module_grads[0] += gm.extinction;
+        module_grads[1] += gm.conduction;
+        Ok(loss)
     }
 
     fn step_modules(&mut self, rendering: &RenderingParams, grads: &[f64; 2]) {
@@ -421,7 +421,7 @@ impl MapState {
         iterations: usize,
         params: &MappingParams,
         seed: u64,
-    ) -> MappingTiming {
+    ) -> Result<MappingTiming> {
         let start = Instant::now();
         let mut timing = MappingTiming::default();
         self.adam.rates = params.rates;
@@ -440,7 +440,7 @@ impl MapState {
             let mut acc = zeros(self.map.len());
             let mut module_grads = [0.0; 2];
             for kf in views {
-                self.view_gradient(kf, intrinsics, params, &mut acc, &mut module_grads, &mut timing);
+                self.view_gradient(kf, intrinsics, params, &mut acc, &mut module_grads, &mut timing)?;
             }
             isotropic_loss(&self.map, params.lambda_iso, &mut acc.log_scales);
             self.adam.step(&mut self.map, &acc);
@@ -448,14 +448,14 @@ impl MapState {
             timing.iterations += 1;
         }
         timing.mapping_ms = start.elapsed().as_secs_f64() * 1e3;
-        timing
+        Ok(timing)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::raster::{CpuRasterizer, Rasterizer};
+    use crate::raster::CpuRasterizer;
 
     #[test]
     fn a_keyframe_of_a_plane_is_densified_and_its_map_renders_the_target() {
@@ -478,7 +478,7 @@ mod tests {
         let render = |s: &MapState| CpuRasterizer.render(&s.map, &View { intrinsics: intr, camera_from_world: Pose::identity() });
         let l1 = |r: &Render<f32>| r.intensity.iter().zip(&target).map(|(a, b)| f64::from((a - b).abs())).sum::<f64>() / n as f64;
         let before = l1(&render(&state));
-        state.optimise(std::slice::from_ref(&kf), std::slice::from_ref(&kf), &intr, 60, &params, 1);
+        state.optimise(std::slice::from_ref(&kf), std::slice::from_ref(&kf), &intr, 60, &params, 1).unwrap();
         let after = render(&state);
         assert!(l1(&after) < 0.5 * before, "{before} -> {}", l1(&after));
         // A second densify where the map is already opaque adds nothing there.

@@ -83,8 +83,8 @@ pub struct MapRenderer {
 
 impl MapRenderer {
     /// Renders `map` from `view`.
-    pub fn render(&self, map: &GaussianMap<f32>, view: &View) -> Render<f32> {
-        self.params.render(&self.backend, map, view, &self.modules).render
+    pub fn render(&self, map: &GaussianMap<f32>, view: &View) -> Result<Render<f32>> {
+        Ok(self.params.render(&self.backend, map, view, &self.modules)?.render)
     }
 }
 
@@ -148,7 +148,7 @@ impl RenderingParams {
         map: &GaussianMap<R>,
         view: &View,
         modules: &RenderingModules,
-    ) -> ModuleRender<R> {
+    ) -> Result<ModuleRender<R>> {
         let (attenuated, distances_m) = if self.atf {
             let d = distances(map, view);
             let mut a = map.clone();
@@ -159,7 +159,7 @@ impl RenderingParams {
         } else {
             (None, Vec::new())
         };
-        let mut render = rasterizer.render(attenuated.as_ref().unwrap_or(map), view);
+        let mut render = rasterizer.render(attenuated.as_ref().unwrap_or(map), view)?;
         let mut steps = Vec::new();
         if self.tcm {
             let alpha = R::of(modules.conduction);
@@ -169,7 +169,7 @@ impl RenderingParams {
                 steps.push(std::mem::replace(&mut render.intensity, next));
             }
         }
-        ModuleRender { render, attenuated, distances_m, steps }
+        Ok(ModuleRender { render, attenuated, distances_m, steps })
     }
 
     /// Gradients of a loss given its per-pixel gradients on `out` (from [`Self::render`] of
@@ -263,9 +263,9 @@ mod tests {
         let modules = RenderingModules { extinction_per_m: 0.4, conduction: -0.07 };
         let weights: Vec<f64> = (0..24 * 20).map(|i| ((i * 37 % 11) as f64 - 5.0) * 0.1).collect();
         let loss = |map: &GaussianMap<f64>, m: &RenderingModules| {
-            params.render(&CpuRasterizer, map, &view, m).render.intensity.iter().zip(&weights).map(|(a, b)| a * b).sum::<f64>()
+            params.render(&CpuRasterizer, map, &view, m).unwrap().render.intensity.iter().zip(&weights).map(|(a, b)| a * b).sum::<f64>()
         };
-        let out = params.render(&CpuRasterizer, &map, &view, &modules);
+        let out = params.render(&CpuRasterizer, &map, &view, &modules).unwrap();
         let (g, gm) = params
             .backward(&CpuRasterizer, &map, &view, &out, &PixelGrads { intensity: &weights, ..Default::default() }, &modules)
             .unwrap();
@@ -294,7 +294,7 @@ mod tests {
             }
         }
         // Zero μ and α are the plain render.
-        let plain = params.render(&CpuRasterizer, &map, &view, &RenderingModules::default()).render.intensity;
+        let plain = params.render(&CpuRasterizer, &map, &view, &RenderingModules::default()).unwrap().render.intensity;
         assert_eq!(plain, CpuRasterizer.render(&map, &view).intensity);
     }
 }

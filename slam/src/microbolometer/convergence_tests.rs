@@ -7,7 +7,7 @@ use super::tests::Rng;
 use super::*;
 use crate::raster::camera::Intrinsics;
 use crate::raster::gaussians::{Gaussian, GaussianMap};
-use crate::raster::{CpuRasterizer, Rasterizer};
+use crate::raster::CpuRasterizer;
 use crate::View;
 use isotherm_sequence::Pose;
 use nalgebra::{UnitQuaternion, Vector3};

@@ -131,11 +131,8 @@ pub fn render<T: Real, Ras: Rasterizer<T> + Sync + ?Sized>(
 ) -> Result<MicrobolometerRender<T>> {
     check_frame(weights, frame)?;
     let offsets = frame.offsets.map(|o| o.eval(frame.timestamp_ns)).transpose()?;
-    let rasters: Vec<Render<T>> = frame
-        .poses
-        .par_iter()
-        .map(|pose| rasterizer.render(map, &View { intrinsics: frame.intrinsics, camera_from_world: *pose }))
-        .collect();
+    let raster_views: Vec<View> = frame.poses.iter().map(|pose| View { intrinsics: frame.intrinsics, camera_from_world: *pose }).collect();
+    let rasters: Vec<Render<T>> = rasterizer.render_views(map, &raster_views)?;
     let views: Vec<&[T]> = rasters.iter().map(|r| r.intensity.as_slice()).collect();
     let clean = combine(weights, &views);
     let image = match &offsets {

@@ -149,7 +149,7 @@ mod tests {
         // A target the trajectory does not reproduce: the map seen from a shifted pose.
         let shifted = Pose::from_parts(Vector3::new(0.01, 0.0, 0.0).into(), UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.01, 0.0)));
         let target_view = crate::View { intrinsics, camera_from_world: shifted };
-        let target: Vec<f64> = crate::Rasterizer::render(&CpuRasterizer, &map, &target_view).intensity;
+        let target: Vec<f64> = CpuRasterizer.render(&map, &target_view).intensity;
         let target: Vec<f64> = (0..w * h).map(|p| target[p] * 0.9 + 0.05).collect();
 
         let poses = raster_poses(&spline, &weights.schedule, 0).unwrap();

@@ -22,7 +22,7 @@ pub(crate) struct Mapper {
     /// Mapping times summed over the joined jobs.
     pub totals: MappingTiming,
     pool: Arc<rayon::ThreadPool>,
-    job: Option<JoinHandle<(MapState, MappingTiming)>>,
+    job: Option<JoinHandle<(MapState, Result<MappingTiming>)>>,
 }
 
 impl Mapper {
@@ -62,6 +62,7 @@ impl Mapper {
         if let Some(job) = self.job.take() {
             let (state, timing) = job.join().map_err(|_| SlamError::Invalid("the mapping thread panicked".into()))?;
             self.state = state;
+            let timing = timing?;
             self.totals.mapping_ms += timing.mapping_ms;
             self.totals.smoothing_ms += timing.smoothing_ms;
             self.totals.iterations += timing.iterations;

@@ -103,6 +103,7 @@ impl PiEatSlam {
     /// A system for a camera with this calibration (`config` before its ablation switches).
     pub fn new(calibration: &Calibration, config: &PiEatConfig) -> Result<Self> {
         let config = config.effective();
+        config.backend.check()?;
         let cam = &calibration.cam0;
         let mapper = Mapper::new(config.backend)?;
         let snapshot = Snapshot::of(&mapper.state, &config);
@@ -156,10 +157,10 @@ impl PiEatSlam {
     }
 
     /// §IV.B: the pose of a frame (identity for the first).
-    fn track(&mut self, obs: &Observation, timestamp_ns: i64, log: &mut FrameLog) -> Pose {
+    fn track(&mut self, obs: &Observation, timestamp_ns: i64, log: &mut FrameLog) -> Result<Pose> {
         let edges = &obs.tracking.edges;
         (log.edges, log.median_gradient, log.canny_high) = (edges.edges.len(), edges.median_gradient, edges.canny.high);
-        let Some(&last) = self.poses.last() else { return Pose::identity() };
+        let Some(&last) = self.poses.last() else { return Ok(Pose::identity()) };
         let start = Instant::now();
         let mut moving = self.config.tracking.motion_model == MotionModel::ConstantVelocity
             && self.poses.len() >= 2
@@ -179,10 +180,10 @@ impl PiEatSlam {
             log.gap_frames = gap.ratio;
         }
         let starts = Starts { prediction: &prediction, previous: &last, moving, jump_scale, search, window: &self.window };
-        let pose = track_frame(&self.snapshot, &self.view, obs, &starts, &self.config, log);
+        let pose = track_frame(&self.snapshot, &self.view, obs, &starts, &self.config, log)?;
         self.timing.tracking_ms += start.elapsed().as_secs_f64() * 1e3;
         self.stages += log.track_timing;
-        pose
+        Ok(pose)
     }
 
     /// The frame's depth conditioning and edge repeatability ([`observability`]), logged only.
@@ -205,13 +206,13 @@ impl PiEatSlam {
     }
 
     /// §IV.C: whether a tracked frame becomes a keyframe.
-    fn wants_keyframe(&self, frame_index: usize, obs: &Observation, camera_from_world: &Pose, lost: bool) -> bool {
-        let Some(last) = self.keyframes.last() else { return true };
+    fn wants_keyframe(&self, frame_index: usize, obs: &Observation, camera_from_world: &Pose, lost: bool) -> Result<bool> {
+        let Some(last) = self.keyframes.last() else { return Ok(true) };
         if lost {
-            return false;
+            return Ok(false);
         }
         let render =
-            self.snapshot.renderer.backend.render(&self.snapshot.map, &View { camera_from_world: *camera_from_world, ..self.view });
+            self.snapshot.renderer.backend.render(&self.snapshot.map, &View { camera_from_world: *camera_from_world, ..self.view })?;
         let visible = ids_of(&self.snapshot.ids, &render);
         let last = LastKeyframe {
             frame_index: last.frame_index,
@@ -221,7 +222,7 @@ impl PiEatSlam {
         };
         let unmapped = unmapped_fraction(&obs.tracking.depth_m, &render.opacity, self.config.mapping.new_opacity_threshold);
         let candidate = Candidate { frame_index, camera_from_world, visible: &visible, window_len: self.window.len() };
-        should_insert(&self.config.keyframes, &candidate, &last, unmapped)
+        Ok(should_insert(&self.config.keyframes, &candidate, &last, unmapped))
     }
 
     /// §IV.E: densifies the map from a new keyframe, updates the window, prunes, and starts
@@ -242,9 +243,9 @@ impl PiEatSlam {
             visible: Vec::new(),
         };
         let state = &mut self.mapper.state;
-        let opacity = (!state.map.is_empty()).then(|| backend.render(&state.map, &kf_view).opacity);
+        let opacity = if state.map.is_empty() { None } else { Some(backend.render(&state.map, &kf_view)?.opacity) };
         state.densify(&kf, &self.view.intrinsics, opacity.as_deref(), &self.config.mapping, self.keyframes.len());
-        let render = backend.render(&state.map, &kf_view);
+        let render = backend.render(&state.map, &kf_view)?;
         kf.visible = state.visible_ids(&render);
         state.mark_seen(&kf.visible);
         let kf = Arc::new(kf);
@@ -304,10 +305,10 @@ impl System for PiEatSlam {
     fn observe(&mut self, mut frame: Frame<'_>) -> Result<()> {
         let obs = self.observation(&mut frame)?;
         let mut log = FrameLog::new(frame.record, self.snapshot.map.len());
-        let pose = self.track(&obs, frame.record.timestamp_ns, &mut log);
+        let pose = self.track(&obs, frame.record.timestamp_ns, &mut log)?;
         self.log_observability(&obs, &pose, &mut log);
         let start = Instant::now();
-        if self.wants_keyframe(frame.record.index, &obs, &pose, log.lost) {
+        if self.wants_keyframe(frame.record.index, &obs, &pose, log.lost)? {
             self.insert_keyframe(&frame, &obs, &pose)?;
             log.keyframe = true;
         } else if self.config.output.render_every > 0 && self.output.trajectory.len().is_multiple_of(self.config.output.render_every) {
@@ -327,7 +328,7 @@ impl System for PiEatSlam {
         let renderer = state.renderer(&self.config.mapping.rendering);
         let (w, h) = (self.view.intrinsics.width, self.view.intrinsics.height);
         for request in &self.render_requests {
-            let r = renderer.render(&state.map, &View { camera_from_world: request.camera_from_world, ..self.view });
+            let r = renderer.render(&state.map, &View { camera_from_world: request.camera_from_world, ..self.view })?;
             let image = Image { width: w, height: h, data: r.intensity };
             self.output.renders.push(FrameRender { frame_index: request.frame_index, image });
         }

@@ -4,6 +4,7 @@
 //! rendered opacity > 0.95, minimised with Adam on the left-perturbation tangent of
 //! camera_from_world through the rasterizer's pose gradients.
 
+use crate::error::Result;
 use crate::frontend::MIN_VALID_DEPTH_M;
 use crate::mapping::e_smooth::sobel_magnitude;
 use crate::mapping::optim::PoseAdam;
@@ -75,7 +76,7 @@ pub fn track_photometric(
     depth_m: &[f32],
     initial: &Pose,
     params: &PhotometricParams,
-) -> PhotometricResult {
+) -> Result<PhotometricResult> {
     let (w, h) = (view.intrinsics.width, view.intrinsics.height);
     let mask: Vec<bool> = sobel_magnitude(target, w, h).iter().map(|&g| f64::from(g) > params.gradient_threshold).collect();
     let pixels = mask.iter().filter(|m| **m).count();
@@ -83,7 +84,7 @@ pub fn track_photometric(
     let mut adam = PoseAdam::new(params.translation_rate, params.rotation_rate);
     for _ in 0..params.iterations {
         let v = View { camera_from_world: pose, ..*view };
-        let out = renderer.params.render(&renderer.backend, map, &v, &renderer.modules);
+        let out = renderer.params.render(&renderer.backend, map, &v, &renderer.modules)?;
         let render = &out.render;
         let n_pho = pixels.max(1) as f32;
         let g_int: Vec<f32> = (0..w * h)
@@ -105,5 +106,5 @@ pub fn track_photometric(
             break;
         }
     }
-    PhotometricResult { camera_from_world: pose, pixels, lost: pixels < params.min_pixels }
+    Ok(PhotometricResult { camera_from_world: pose, pixels, lost: pixels < params.min_pixels })
 }

@@ -18,9 +18,11 @@ use super::outputs::FrameLog;
 use super::photometric::track_photometric;
 use super::tracking::{track, TrackTiming};
 use super::{Observation, PiEatConfig, Snapshot};
+use crate::error::{Result, SlamError};
 use crate::mapping::map_state::Keyframe;
 use crate::raster::camera::View;
 use isotherm_sequence::Pose;
+use std::cell::RefCell;
 use std::sync::Arc;
 
 /// Where tracking starts and what it may fall back to.
@@ -41,7 +43,8 @@ pub(crate) struct Starts<'a> {
 }
 
 /// Tracks one frame against `snapshot`, filling the tracking fields of `log`; returns its
-/// camera_from_world.
+/// camera_from_world. A rasterizer error (a GPU device failing) rejects the attempt it
+/// happened in and is returned once the frame's search ends.
 pub(crate) fn track_frame(
     snapshot: &Snapshot,
     view: &View,
@@ -49,20 +52,31 @@ pub(crate) fn track_frame(
     starts: &Starts,
     config: &PiEatConfig,
     log: &mut FrameLog,
-) -> Pose {
+) -> Result<Pose> {
     let (map, renderer) = (snapshot.map.as_ref(), &snapshot.renderer);
     let Starts { prediction, previous, moving, jump_scale, search, window } = *starts;
     let spent = std::cell::Cell::new(TrackTiming::default());
+    let error: RefCell<Option<SlamError>> = RefCell::new(None);
+    let failed = |e: SlamError| {
+        error.borrow_mut().get_or_insert(e);
+        (*prediction, 0, 0.0, true, 0)
+    };
     let attempt = |initial: &Pose| -> Attempt {
         let (pose, inliers, loss, lost, depth_residuals) = if config.ablation.ge_klt {
-            let r = track(map, renderer, view, &obs.tracking, initial, &config.tracking, &config.ge_klt);
-            let mut s = spent.get();
-            s += r.timing;
-            spent.set(s);
-            (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals)
+            match track(map, renderer, view, &obs.tracking, initial, &config.tracking, &config.ge_klt) {
+                Ok(r) => {
+                    let mut s = spent.get();
+                    s += r.timing;
+                    spent.set(s);
+                    (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals)
+                }
+                Err(e) => failed(e),
+            }
         } else {
-            let r = track_photometric(map, renderer, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric);
-            (r.camera_from_world, r.pixels, 0.0, r.lost, 0)
+            match track_photometric(map, renderer, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric) {
+                Ok(r) => (r.camera_from_world, r.pixels, 0.0, r.lost, 0),
+                Err(e) => failed(e),
+            }
         };
         let jump = pose * initial.inverse();
         let jump = [jump.translation.vector.norm(), jump.rotation.angle().to_degrees()];
@@ -79,7 +93,7 @@ pub(crate) fn track_frame(
     let mut result = first;
     if result.rejected {
         let searched = search.and_then(|radius| {
-            let searcher = AttemptSearch { snapshot, view, obs, attempt: &attempt };
+            let searcher = AttemptSearch { snapshot, view, obs, attempt: &attempt, error: &error };
             gaps::search(&searcher, prediction, radius)
         });
         let best = searched.or_else(|| {
@@ -99,7 +113,10 @@ pub(crate) fn track_frame(
     log.depth_residuals = result.depth_residuals;
     log.ge_klt_loss = result.loss;
     log.lost = result.rejected;
-    result.pose
+    match error.into_inner() {
+        Some(e) => Err(e),
+        None => Ok(result.pose),
+    }
 }
 
 /// The better of two attempts: accepted ones only, most edge inliers, then most depth residuals.
@@ -120,14 +137,21 @@ struct AttemptSearch<'a> {
     view: &'a View,
     obs: &'a Observation,
     attempt: &'a dyn Fn(&Pose) -> Attempt,
+    /// The first rasterizer error of the frame.
+    error: &'a RefCell<Option<SlamError>>,
 }
 
 impl gaps::Searcher for AttemptSearch<'_> {
     type Solution = Attempt;
 
     fn residual(&self, camera_from_world: &Pose) -> f64 {
-        let render = self.snapshot.renderer.render(&self.snapshot.map, &View { camera_from_world: *camera_from_world, ..*self.view });
-        render_residual(&render, self.obs)
+        match self.snapshot.renderer.render(&self.snapshot.map, &View { camera_from_world: *camera_from_world, ..*self.view }) {
+            Ok(render) => render_residual(&render, self.obs),
+            Err(e) => {
+                self.error.borrow_mut().get_or_insert(e);
+                f64::INFINITY
+            }
+        }
     }
 
     fn solve(&self, start: &Pose) -> Option<Attempt> {

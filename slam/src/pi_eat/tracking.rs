@@ -36,6 +36,7 @@
 //! 2 px (the border of the mapped region is no scene edge), and a rendered edge point takes
 //! the nearest opaque depth within 2 px (an occluding contour belongs to the nearer surface).
 
+use crate::error::Result;
 use crate::frontend::ge_klt::{ge_klt_loss, match_edges, EdgeImage, EdgeMatch, GeKltParams, MatchStats, NearestEdge};
 use crate::frontend::imgproc::klt::KltParams;
 use crate::frontend::imgproc::{saturate_u8, Gray8};
@@ -444,7 +445,7 @@ pub fn track(
     initial: &Pose,
     params: &TrackingParams,
     ge: &GeKltParams,
-) -> TrackResult {
+) -> Result<TrackResult> {
     let mut pose = *initial;
     let mut result = TrackResult {
         camera_from_world: pose,
@@ -462,7 +463,7 @@ pub fn track(
         let round_start = pose;
         let view0 = View { camera_from_world: pose, ..*view };
         let t = Instant::now();
-        let render = renderer.render(map, &view0);
+        let render = renderer.render(map, &view0)?;
         result.timing.render_ms += ms(t);
         let t = Instant::now();
         let mut rendered = EdgeImage::new(render_to_u8(&render), ge);
@@ -508,5 +509,5 @@ pub fn track(
     }
     result.camera_from_world = pose;
     result.lost = result.inliers < params.min_inliers;
-    result
+    Ok(result)
 }

@@ -101,13 +101,14 @@ fn project_all<R: Real>(map: &GaussianMap<R>, cam: &CameraParams<R>) -> (Vec<u32
     (visible, splats, boxes)
 }
 
-impl<R: Real> Rasterizer<R> for CpuRasterizer {
-    fn render(&self, map: &GaussianMap<R>, view: &View) -> Render<R> {
+impl CpuRasterizer {
+    /// Renders intensity, depth and opacity (the CPU cannot fail to).
+    pub fn render<R: Real>(&self, map: &GaussianMap<R>, view: &View) -> Render<R> {
         let cam = CameraParams::<R>::new(view);
         let [width, height] = cam.size;
         let (visible, splats, boxes) = project_all(map, &cam);
         let tiles = bin(&splats, &boxes, width, height);
-        let mut state = ForwardState { visible, splats, boxes, tiles, t_final: Vec::new(), n_contrib: Vec::new() };
+        let mut state = ForwardState { visible, splats, boxes, tiles, t_final: Vec::new(), n_contrib: Vec::new(), gpu: None };
         let n_tiles = state.tiles.tiles_x * state.tiles.tiles_y;
         let results: Vec<TileForward<R>> = (0..n_tiles).into_par_iter().map(|t| forward_dispatch(&state, t, width, height)).collect();
         let n = width * height;
@@ -129,6 +130,12 @@ impl<R: Real> Rasterizer<R> for CpuRasterizer {
         state.t_final = t_final;
         state.n_contrib = n_contrib;
         Render { width, height, intensity, depth, opacity, state }
+    }
+}
+
+impl<R: Real> Rasterizer<R> for CpuRasterizer {
+    fn render(&self, map: &GaussianMap<R>, view: &View) -> Result<Render<R>> {
+        Ok(CpuRasterizer::render(self, map, view))
     }
 
     fn backward(&self, map: &GaussianMap<R>, view: &View, render: &Render<R>, grads: &PixelGrads<R>) -> Result<Gradients<R>> {

@@ -18,6 +18,7 @@ pub mod blend;
 pub mod camera;
 pub mod cpu;
 pub mod gaussians;
+pub mod gpu;
 pub mod projection;
 pub mod reference;
 mod simd;
@@ -25,6 +26,7 @@ pub mod tiles;
 
 pub use blend::{ALPHA_MAX, ALPHA_MIN, T_MIN};
 pub use cpu::CpuRasterizer;
+pub use gpu::{GpuError, WgpuRasterizer};
 
 use crate::error::Result;
 use crate::real::Real;
@@ -32,6 +34,8 @@ use camera::View;
 use gaussians::GaussianMap;
 use projection::Splat;
 use serde::{Deserialize, Serialize};
+use std::any::Any;
+use std::sync::Arc;
 use tiles::{PixelBox, TileLists};
 
 /// What the forward pass keeps for the backward pass.
@@ -49,6 +53,19 @@ pub struct ForwardState<R: Real> {
     pub t_final: Vec<R>,
     /// 1 + position in the tile list of the last blended splat (0: none), per pixel.
     pub n_contrib: Vec<u32>,
+    /// A GPU backend's state of the render (its buffers stay on the device; the CPU fields
+    /// above other than `visible` are then empty).
+    pub gpu: Option<Arc<dyn Any + Send + Sync>>,
+}
+
+impl<R: Real> ForwardState<R> {
+    /// Tile entries (splat × tile pairs) of the render.
+    pub fn entries(&self) -> usize {
+        match self.gpu.as_ref().and_then(|g| g.downcast_ref::<gpu::GpuForward>()) {
+            Some(g) => g.entries,
+            None => self.tiles.entries.len(),
+        }
+    }
 }
 
 /// Images rendered from a view (row-major, `width × height`).
@@ -90,32 +107,75 @@ pub struct Gradients<R: Real> {
 
 /// A differentiable Gaussian rasterizer.
 pub trait Rasterizer<R: Real> {
-    /// Renders intensity, depth and opacity.
-    fn render(&self, map: &GaussianMap<R>, view: &View) -> Render<R>;
+    /// Renders intensity, depth and opacity (an error only where a device can fail).
+    fn render(&self, map: &GaussianMap<R>, view: &View) -> Result<Render<R>>;
+    /// Renders one map from several views (the rasters of the microbolometer-aware render);
+    /// a backend may batch them (the GPU: in two submissions). Default: in parallel.
+    fn render_views(&self, map: &GaussianMap<R>, views: &[View]) -> Result<Vec<Render<R>>>
+    where
+        Self: Sync,
+    {
+        use rayon::prelude::*;
+        views.par_iter().map(|v| self.render(map, v)).collect()
+    }
     /// Gradients of a loss given per-pixel gradients on the outputs of `render` (same map and view).
     fn backward(&self, map: &GaussianMap<R>, view: &View, render: &Render<R>, grads: &PixelGrads<R>) -> Result<Gradients<R>>;
 }
 
-/// The rasterizer backend, a configuration key (`backend = "cpu"`). It implements
-/// [`Rasterizer`] by dispatching to the chosen implementation.
+/// The rasterizer backend, a configuration key (`backend = "cpu"` or `"wgpu"`). It implements
+/// [`Rasterizer`] by dispatching to the chosen implementation; `wgpu` uses the process-wide
+/// [`WgpuRasterizer::shared`] device.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Backend {
     /// [`CpuRasterizer`]: tiled, multi-threaded, SIMD for f32.
     #[default]
     Cpu,
+    /// [`WgpuRasterizer`]: WGSL compute kernels on a Vulkan device (f32 maps).
+    Wgpu,
+}
+
+impl Backend {
+    /// Checks that the backend can run here (for `wgpu`: finds the adapter), so that a
+    /// configuration fails at start-up with a clear error rather than at the first render.
+    pub fn check(&self) -> Result<()> {
+        match self {
+            Backend::Cpu => Ok(()),
+            Backend::Wgpu => WgpuRasterizer::shared().map(|_| ()).map_err(Into::into),
+        }
+    }
+
+    /// What renders: "cpu", or "wgpu (adapter name)".
+    pub fn describe(&self) -> String {
+        match self {
+            Backend::Cpu => "cpu".into(),
+            Backend::Wgpu => match WgpuRasterizer::shared() {
+                Ok(r) => format!("wgpu ({})", r.adapter()),
+                Err(e) => e.to_string(),
+            },
+        }
+    }
 }
 
 impl<R: Real> Rasterizer<R> for Backend {
-    fn render(&self, map: &GaussianMap<R>, view: &View) -> Render<R> {
+    fn render(&self, map: &GaussianMap<R>, view: &View) -> Result<Render<R>> {
         match self {
-            Backend::Cpu => CpuRasterizer.render(map, view),
+            Backend::Cpu => Ok(CpuRasterizer.render(map, view)),
+            Backend::Wgpu => WgpuRasterizer::shared()?.render(map, view),
+        }
+    }
+
+    fn render_views(&self, map: &GaussianMap<R>, views: &[View]) -> Result<Vec<Render<R>>> {
+        match self {
+            Backend::Cpu => CpuRasterizer.render_views(map, views),
+            Backend::Wgpu => WgpuRasterizer::shared()?.render_views(map, views),
         }
     }
 
     fn backward(&self, map: &GaussianMap<R>, view: &View, render: &Render<R>, grads: &PixelGrads<R>) -> Result<Gradients<R>> {
         match self {
             Backend::Cpu => CpuRasterizer.backward(map, view, render, grads),
+            Backend::Wgpu => WgpuRasterizer::shared()?.backward(map, view, render, grads),
         }
     }
 }

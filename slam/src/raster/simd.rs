@@ -529,7 +529,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn both_instantiations_give_identical_bits() {
-        use crate::raster::{CpuRasterizer, Rasterizer};
+        use crate::raster::CpuRasterizer;
         use crate::{Gaussian, GaussianMap, Intrinsics, View};
         if !crate::cpu_features::use_avx2() {
             eprintln!("no AVX2 here: only the baseline kernels run");

@@ -150,6 +150,7 @@ impl TrgsSlam {
     /// A system for a sequence's calibration.
     pub fn new(calibration: &Calibration, config: &TrgsConfig) -> Result<Self> {
         config.validate().map_err(SlamError::Invalid)?;
+        config.backend.check()?;
         let camera = WorkingCamera::new(&calibration.cam0, config.input.downsample_factor)?;
         let intrinsics = crate::frontend::undistort::intrinsics(&camera.calibration);
         let undistortion = UndistortionMap::from_calibration(&camera.calibration);
