@@ -5,7 +5,8 @@
 // pixel, splats staged 256 at a time in workgroup memory; per pixel the CPU rules of
 // blend.rs (Kerbl et al. 2023, Eq. 3): C = Σ cᵢαᵢTᵢ, D = Σ zᵢαᵢTᵢ, A = 1 − T_end, stop before
 // a splat that would take T below 1e-4. Writes four planes (intensity, depth, opacity,
-// final T) and, per pixel, 1 + the tile-list position of the last blended splat.
+// final T), per pixel 1 + the tile-list position of the last blended splat, and per tile the
+// largest of those (`reach`, for `touched`).
 
 @group(0) @binding(0) var<uniform> cam: Camera;
 @group(0) @binding(1) var<storage, read> splats: array<Splat>;
@@ -14,6 +15,10 @@
 @group(0) @binding(4) var<storage, read_write> image: array<f32>;
 @group(0) @binding(5) var<storage, read_write> n_contrib: array<u32>;
 @group(0) @binding(6) var<storage, read> key_tile: array<u32>;
+// Per tile, the largest 1 + list position any pixel blended (0: none).
+@group(0) @binding(7) var<storage, read_write> reach: array<u32>;
+// Per Gaussian, 1 where some pixel reached it (`touched`).
+@group(0) @binding(8) var<storage, read_write> touched_flags: array<atomic<u32>>;
 
 @compute @workgroup_size(256)
 fn tile_ranges(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u, @builtin(local_invocation_index) li: u32) {
@@ -36,6 +41,7 @@ var<workgroup> sh_start: u32;
 var<workgroup> sh_count: u32;
 var<workgroup> sh_done_u: u32;
 var<workgroup> sh_done: atomic<u32>;
+var<workgroup> sh_reach: atomic<u32>;
 
 @compute @workgroup_size(16, 16)
 fn forward(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid: vec3u, @builtin(local_invocation_index) li: u32) {
@@ -49,6 +55,7 @@ fn forward(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid:
         sh_start = r.x;
         sh_count = r.y - r.x;
         atomicStore(&sh_done, 0u);
+        atomicStore(&sh_reach, 0u);
     }
     let start = workgroupUniformLoad(&sh_start);
     let count = workgroupUniformLoad(&sh_count);
@@ -91,6 +98,11 @@ fn forward(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid:
         }
         workgroupBarrier();
     }
+    atomicMax(&sh_reach, last);
+    workgroupBarrier();
+    if li == 0u {
+        reach[tile] = atomicLoad(&sh_reach);
+    }
     if inside {
         let plane = cam.width * cam.height;
         let p = py * cam.width + px;
@@ -99,5 +111,19 @@ fn forward(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid:
         image[2u * plane + p] = 1.0 - t;
         image[3u * plane + p] = t;
         n_contrib[p] = last;
+    }
+}
+
+// The Gaussians some pixel of their tile reached before its transmittance ran out: entry e of
+// tile t counts when its list position is below the tile's reach (MonoGS's n_touched > 0).
+@compute @workgroup_size(256)
+fn touched(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u, @builtin(local_invocation_index) li: u32) {
+    let e = group_index(wid, nwg) * 256u + li;
+    if e >= cam.n_entries {
+        return;
+    }
+    let t = key_tile[e];
+    if e - ranges[t].x < reach[t] {
+        atomicStore(&touched_flags[values[e]], 1u);
     }
 }

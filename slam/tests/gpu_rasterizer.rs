@@ -101,7 +101,29 @@ fn gpu_forward_equals_cpu() {
         }
         assert_eq!(g.state.visible, cpu.state.visible, "case {k}: visible Gaussians");
         assert_eq!(g.state.entries(), cpu.state.entries(), "case {k}: tile entries");
+        assert_eq!(g.touched(), cpu.touched(), "case {k}: touched Gaussians");
+        assert!(!cpu.touched().is_empty());
     }
+}
+
+#[test]
+fn batched_views_equal_single_renders() {
+    let Some(gpu) = gpu() else { return };
+    let c = &cases()[3];
+    let mut views = vec![c.view; 3];
+    for (k, v) in views.iter_mut().enumerate() {
+        let shift = nalgebra::Translation3::new(0.01 * k as f64, -0.005 * k as f64, 0.0);
+        v.camera_from_world = nalgebra::Isometry3::from_parts(shift, Default::default()) * v.camera_from_world;
+    }
+    let batch = gpu.render_views_f32(&c.map, &views).unwrap();
+    for (v, b) in views.iter().zip(&batch) {
+        let single = gpu.render_f32(&c.map, v).unwrap();
+        assert_eq!(single.intensity, b.intensity);
+        assert_eq!(single.depth, b.depth);
+        let grads = PixelGrads { intensity: &c.weights[0], depth: &[], opacity: &[] };
+        assert_eq!(gpu.backward(&c.map, v, &single, &grads).unwrap(), gpu.backward(&c.map, v, b, &grads).unwrap());
+    }
+    assert_ne!(batch[0].intensity, batch[2].intensity, "the views differ");
 }
 
 #[test]

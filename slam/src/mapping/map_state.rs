@@ -160,7 +160,7 @@ pub struct MapState {
 
 /// Stable ids (sorted) of the Gaussians a render touched, given the map's id list.
 pub fn ids_of(ids: &[u64], render: &Render<f32>) -> Vec<u64> {
-    let mut out: Vec<u64> = touched(render).iter().map(|&i| ids[i as usize]).collect();
+    let mut out: Vec<u64> = render.touched().iter().map(|&i| ids[i as usize]).collect();
     out.sort_unstable();
     out
 }
@@ -231,30 +231,6 @@ fn zeros(n: usize) -> GaussianMap<f32> {
         opacity_logits: vec![0.0; n],
         intensities: vec![0.0; n],
     }
-}
-
-/// Map indices of the Gaussians a render reached at some pixel before that pixel's
-/// transmittance ran out (MonoGS's `n_touched > 0`): occluded Gaussians are not visible.
-pub fn touched(render: &Render<f32>) -> Vec<u32> {
-    use crate::raster::tiles::TILE;
-    let st = &render.state;
-    let (w, h) = (render.width, render.height);
-    let mut out = Vec::new();
-    for ty in 0..st.tiles.tiles_y {
-        for tx in 0..st.tiles.tiles_x {
-            let mut reach = 0u32;
-            for y in ty * TILE..((ty + 1) * TILE).min(h) {
-                for x in tx * TILE..((tx + 1) * TILE).min(w) {
-                    reach = reach.max(st.n_contrib[y * w + x]);
-                }
-            }
-            let list = st.tiles.list(ty * st.tiles.tiles_x + tx);
-            out.extend(list[..(reach as usize).min(list.len())].iter().map(|&s| st.visible[s as usize]));
-        }
-    }
-    out.sort_unstable();
-    out.dedup();
-    out
 }
 
 impl MapState {

@@ -58,6 +58,35 @@ pub struct ForwardState<R: Real> {
     pub gpu: Option<Arc<dyn Any + Send + Sync>>,
 }
 
+impl<R: Real> Render<R> {
+    /// Map indices of the Gaussians the render reached at some pixel of a tile before that
+    /// pixel's transmittance ran out (MonoGS's `n_touched > 0`): occluded Gaussians are not
+    /// visible. Sorted.
+    pub fn touched(&self) -> Vec<u32> {
+        if let Some(g) = self.state.gpu.as_ref().and_then(|g| g.downcast_ref::<gpu::GpuForward>()) {
+            return g.touched.clone();
+        }
+        let st = &self.state;
+        let (w, h) = (self.width, self.height);
+        let mut out = Vec::new();
+        for ty in 0..st.tiles.tiles_y {
+            for tx in 0..st.tiles.tiles_x {
+                let mut reach = 0u32;
+                for y in ty * tiles::TILE..((ty + 1) * tiles::TILE).min(h) {
+                    for x in tx * tiles::TILE..((tx + 1) * tiles::TILE).min(w) {
+                        reach = reach.max(st.n_contrib[y * w + x]);
+                    }
+                }
+                let list = st.tiles.list(ty * st.tiles.tiles_x + tx);
+                out.extend(list[..(reach as usize).min(list.len())].iter().map(|&s| st.visible[s as usize]));
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+}
+
 impl<R: Real> ForwardState<R> {
     /// Tile entries (splat × tile pairs) of the render.
     pub fn entries(&self) -> usize {

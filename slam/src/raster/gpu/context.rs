@@ -26,13 +26,14 @@ pub(crate) enum Kernel {
     SortScatter,
     TileRanges,
     Forward,
+    Touched,
     Backward,
     Gather,
     PoseReduce,
 }
 
 impl Kernel {
-    const ALL: [Kernel; 11] = [
+    const ALL: [Kernel; 12] = [
         Kernel::Project,
         Kernel::Emit,
         Kernel::ScanBlock,
@@ -41,6 +42,7 @@ impl Kernel {
         Kernel::SortScatter,
         Kernel::TileRanges,
         Kernel::Forward,
+        Kernel::Touched,
         Kernel::Backward,
         Kernel::Gather,
         Kernel::PoseReduce,
@@ -56,6 +58,7 @@ impl Kernel {
             Kernel::SortScatter => "sort_scatter",
             Kernel::TileRanges => "tile_ranges",
             Kernel::Forward => "forward",
+            Kernel::Touched => "touched",
             Kernel::Backward => "backward",
             Kernel::Gather => "gather",
             Kernel::PoseReduce => "pose_reduce",
@@ -67,7 +70,7 @@ impl Kernel {
             Kernel::Project | Kernel::Emit => "project",
             Kernel::ScanBlock | Kernel::ScanAdd => "scan",
             Kernel::SortCount | Kernel::SortScatter => "sort",
-            Kernel::TileRanges | Kernel::Forward => "forward",
+            Kernel::TileRanges | Kernel::Forward | Kernel::Touched => "forward",
             Kernel::Backward => "backward",
             Kernel::Gather => "gather",
             Kernel::PoseReduce => "pose_reduce",

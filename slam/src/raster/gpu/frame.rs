@@ -129,6 +129,7 @@ struct GaussianBuffers {
     params: wgpu::Buffer,
     splats: wgpu::Buffer,
     counts: wgpu::Buffer,
+    touched: wgpu::Buffer,
     count_scan: Scan,
     out: wgpu::Buffer,
     partials: wgpu::Buffer,
@@ -142,6 +143,7 @@ impl GaussianBuffers {
             params: storage(ctx, "params", 4 * PARAMS as u64 * c),
             splats: storage(ctx, "splats", SPLAT_BYTES * c),
             counts: storage(ctx, "counts", 4 * (c + 1)),
+            touched: storage(ctx, "touched", 4 * c),
             count_scan: Scan::new(ctx, capacity + 1),
             out: storage(ctx, "gradients", 4 * (PARAMS as u64 + 6) * c),
             partials: storage(ctx, "pose partials", 4 * 6 * capacity.div_ceil(GROUP) as u64),
@@ -154,6 +156,7 @@ struct PixelBuffers {
     pixels: usize,
     tiles: usize,
     ranges: wgpu::Buffer,
+    reach: wgpu::Buffer,
     image: wgpu::Buffer,
     n_contrib: wgpu::Buffer,
     pixel_grads: wgpu::Buffer,
@@ -166,6 +169,7 @@ impl PixelBuffers {
             pixels,
             tiles,
             ranges: storage(ctx, "tile ranges", 8 * tiles as u64),
+            reach: storage(ctx, "tile reach", 4 * tiles as u64),
             image: storage(ctx, "image planes", 16 * p),
             n_contrib: storage(ctx, "n_contrib", 4 * p),
             pixel_grads: storage(ctx, "pixel gradients", 12 * p),
@@ -226,6 +230,7 @@ pub(crate) struct ForwardOut {
     pub(crate) depth: Vec<f32>,
     pub(crate) opacity: Vec<f32>,
     pub(crate) visible: Vec<u32>,
+    pub(crate) touched: Vec<u32>,
 }
 
 /// The gradients read back from a backward pass.
@@ -278,6 +283,7 @@ impl Frame {
     fn buffer(&self, name: &str) -> &wgpu::Buffer {
         match name {
             "counts" => &self.gaussians.counts,
+            "touched" => &self.gaussians.touched,
             "image" => &self.pixels.image,
             "out" => &self.gaussians.out,
             _ => &self.gaussians.partials,
@@ -332,15 +338,19 @@ impl Frame {
         dispatch(ctx, &mut enc, Kernel::TileRanges, &bind, groups(n_entries));
         let bind = ctx.bind(
             Kernel::Forward,
-            &[(0, &self.camera), (1, &g.splats), (2, &keys.value), (3, &p.ranges), (4, &p.image), (5, &p.n_contrib)],
+            &[(0, &self.camera), (1, &g.splats), (2, &keys.value), (3, &p.ranges), (4, &p.image), (5, &p.n_contrib), (7, &p.reach)],
         );
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
         pass.set_pipeline(ctx.pipeline(Kernel::Forward));
         pass.set_bind_group(0, &bind, &[]);
         pass.dispatch_workgroups(cam.tiles_x, cam.tiles_y, 1);
         drop(pass);
+        enc.clear_buffer(&g.touched, 0, None);
+        let bind = ctx
+            .bind(Kernel::Touched, &[(0, &self.camera), (2, &keys.value), (3, &p.ranges), (6, &keys.tile), (7, &p.reach), (8, &g.touched)]);
+        dispatch(ctx, &mut enc, Kernel::Touched, &bind, groups(n_entries));
         let plane = 4 * pixels as u64;
-        self.encode_copies(ctx, enc, &[("image", 0, 3 * plane), ("counts", 0, 4 * (n as u64 + 1))])
+        self.encode_copies(ctx, enc, &[("image", 0, 3 * plane), ("counts", 0, 4 * (n as u64 + 1)), ("touched", 0, 4 * n as u64)])
     }
 
     /// Phase 3: the images and the visible Gaussians from the readback.
@@ -350,12 +360,15 @@ impl Frame {
         let plane = 4 * pixels;
         let floats: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes[..3 * plane]);
         let offsets: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes[3 * plane..3 * plane + 4 * (n + 1)]);
+        let flags: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes[3 * plane + 4 * (n + 1)..3 * plane + 4 * (2 * n + 1)]);
         let visible = (0..n as u32).filter(|&i| offsets[i as usize + 1] > offsets[i as usize]).collect();
+        let touched = (0..n as u32).filter(|&i| flags[i as usize] != 0).collect();
         ForwardOut {
             intensity: floats[..pixels].to_vec(),
             depth: floats[pixels..2 * pixels].to_vec(),
             opacity: floats[2 * pixels..].to_vec(),
             visible,
+            touched,
         }
     }
 

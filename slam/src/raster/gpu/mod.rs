@@ -77,6 +77,8 @@ pub(crate) struct GpuForward {
     owner: Arc<Inner>,
     /// Tile entries (splat × tile pairs) of the render.
     pub(crate) entries: usize,
+    /// Map indices of the Gaussians some pixel reached ([`Render::touched`]), sorted.
+    pub(crate) touched: Vec<u32>,
 }
 
 impl Drop for GpuForward {
@@ -156,7 +158,7 @@ impl WgpuRasterizer {
         for (mut f, view) in frames.into_iter().zip(views) {
             let out = f.finish_forward();
             let entries = f.cam.n_entries as usize;
-            let gpu = GpuForward { frame: Mutex::new(Some(f)), owner: self.inner.clone(), entries };
+            let gpu = GpuForward { frame: Mutex::new(Some(f)), owner: self.inner.clone(), entries, touched: out.touched };
             let state = ForwardState { visible: out.visible, gpu: Some(Arc::new(gpu)), ..Default::default() };
             let k = &view.intrinsics;
             renders.push(Render {
