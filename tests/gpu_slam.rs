@@ -5,36 +5,9 @@
 //! no adapter gives a clear error naming the backend and what was looked for.
 
 mod common;
-use common::{isotherm, office_orbit_scenario, s, TempDir};
+use common::{desk_shake_scenario, isotherm, office_orbit_scenario, s, TempDir};
 use std::path::Path;
 use std::process::Command;
-
-const DESK: &str = r#"
-name = "gpu-desk"
-seed = 5
-duration_s = 0.4
-
-[scene]
-file = "builtin:office"
-
-[trajectory]
-speed = "slow"
-
-[trajectory.xyz_shake]
-center_m = [0.5, -2.0, 1.5]
-look_at_m = [0.0, 0.0, 0.85]
-amplitude_m = [0.12, 0.04, 0.06]
-frequency_hz = [0.25, 0.2, 0.3]
-
-[camera]
-rate_hz = 30.0
-width = 160
-height = 128
-hfov_deg = 50.0
-
-[depth]
-enabled = true
-"#;
 
 fn poses(path: &Path) -> Vec<[f64; 8]> {
     std::fs::read_to_string(path)
@@ -87,7 +60,7 @@ fn pi_eat_on_wgpu_follows_the_cpu_trajectory() {
         eprintln!("SKIPPED (ISOTHERM_SKIP_GPU_TESTS=1)");
         return;
     }
-    compare_backends("gpu-desk", DESK);
+    compare_backends("gpu-desk", &desk_shake_scenario("gpu-desk", 0.4, [160, 128]));
     compare_backends("gpu-orbit", &office_orbit_scenario("gpu-orbit", 0.4, [160, 128], "[depth]\nenabled = true\n"));
 }
 

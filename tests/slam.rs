@@ -3,35 +3,8 @@
 //! and 2 threads, and a bad configuration is rejected with its file, line and key.
 
 mod common;
-use common::{isotherm, office_orbit_scenario, s, TempDir};
+use common::{desk_shake_scenario, isotherm, office_orbit_scenario, s, TempDir};
 use std::path::Path;
-
-const SCENARIO: &str = r#"
-name = "slam-smoke"
-seed = 5
-duration_s = 0.6
-
-[scene]
-file = "builtin:office"
-
-[trajectory]
-speed = "slow"
-
-[trajectory.xyz_shake]
-center_m = [0.5, -2.0, 1.5]
-look_at_m = [0.0, 0.0, 0.85]
-amplitude_m = [0.12, 0.04, 0.06]
-frequency_hz = [0.25, 0.2, 0.3]
-
-[camera]
-rate_hz = 30.0
-width = 320
-height = 256
-hfov_deg = 50.0
-
-[depth]
-enabled = true
-"#;
 
 fn ate_rmse_m(sequence: &Path, trajectory: &Path) -> f64 {
     let (ok, out, err) = isotherm(&["score", "--sequence", s(sequence), "--estimate", s(trajectory)]);
@@ -43,7 +16,7 @@ fn ate_rmse_m(sequence: &Path, trajectory: &Path) -> f64 {
 #[test]
 fn slam_writes_every_output_tracks_and_is_deterministic() {
     let dir = TempDir::new("slam-smoke");
-    let scenario = dir.write("scenario.toml", SCENARIO);
+    let scenario = dir.write("scenario.toml", &desk_shake_scenario("slam-smoke", 0.6, [320, 256]));
     let seq = dir.path().join("seq");
     let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq), "--no-rosbag"]);
     assert!(ok, "{err}");
@@ -118,7 +91,7 @@ fn ablation_runs_every_variant_on_one_cached_sequence_and_tabulates_them() {
         "abl.toml",
         &format!(
             "{}\n[slam]\nsystem = \"pi-eat\"\nset = [\"output.render_every=4\"]\n\n[evaluation]\nrender_reference = \"pi-eat-preprocessed\"\n\n[criteria]\nate_rmse_m = 0.05\n",
-            SCENARIO.replace("duration_s = 0.6", "duration_s = 0.4")
+            desk_shake_scenario("slam-smoke", 0.4, [320, 256])
         ),
     );
     let (out, cache) = (dir.path().join("out"), dir.path().join("cache"));
@@ -147,7 +120,10 @@ fn ablation_runs_every_variant_on_one_cached_sequence_and_tabulates_them() {
     assert!(md.contains("| scenario | full | minmax |") && md.contains("ATE / full"), "{md}");
     assert!(std::fs::read_to_string(out.join("ablation.html")).unwrap().contains("<svg"));
     // Command templates take no overrides.
-    let external = dir.write("ext.toml", &format!("{SCENARIO}\n[slam]\ncommand = \"true {{sequence}} {{trajectory}}\"\n"));
+    let external = dir.write(
+        "ext.toml",
+        &format!("{}\n[slam]\ncommand = \"true {{sequence}} {{trajectory}}\"\n", desk_shake_scenario("slam-smoke", 0.6, [320, 256])),
+    );
     let (ok, _, err) = isotherm(&["ablation", s(&external), "--out", s(&dir.path().join("o2")), "--cache", s(&cache)]);
     assert!(!ok && err.contains("slam.system"), "{err}");
 }
@@ -155,7 +131,7 @@ fn ablation_runs_every_variant_on_one_cached_sequence_and_tabulates_them() {
 #[test]
 fn slam_reads_the_ros2_bag_as_it_reads_the_folder() {
     let dir = TempDir::new("slam-bag");
-    let scenario = dir.write("s.toml", &SCENARIO.replace("duration_s = 0.6", "duration_s = 0.4"));
+    let scenario = dir.write("s.toml", &desk_shake_scenario("slam-smoke", 0.4, [320, 256]));
     let seq = dir.path().join("seq");
     let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq)]);
     assert!(ok, "{err}");

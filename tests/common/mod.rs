@@ -109,3 +109,36 @@ hfov_deg = 50.0
 {extra}"#
     )
 }
+
+/// The slow desk shake of the SLAM tests (office, seed 5, 30 Hz, 50° HFOV, depth on) as TOML
+/// text.
+pub fn desk_shake_scenario(name: &str, duration_s: f64, [width, height]: [u32; 2]) -> String {
+    format!(
+        r#"
+name = "{name}"
+seed = 5
+duration_s = {duration_s}
+
+[scene]
+file = "builtin:office"
+
+[trajectory]
+speed = "slow"
+
+[trajectory.xyz_shake]
+center_m = [0.5, -2.0, 1.5]
+look_at_m = [0.0, 0.0, 0.85]
+amplitude_m = [0.12, 0.04, 0.06]
+frequency_hz = [0.25, 0.2, 0.3]
+
+[camera]
+rate_hz = 30.0
+width = {width}
+height = {height}
+hfov_deg = 50.0
+
+[depth]
+enabled = true
+"#
+    )
+}

@@ -17,7 +17,7 @@ use super::gaussians::GaussianMap;
 use super::projection::{project, project_backward, CameraParams, GaussianGrad, Splat, SplatGrad};
 use super::tiles::{bin, pixel_box, PixelBox, TILE};
 use super::{ForwardState, Gradients, PixelGrads, Rasterizer, Render};
-use crate::error::{Result, SlamError};
+use crate::error::Result;
 use crate::real::Real;
 use rayon::prelude::*;
 use std::any::Any;
@@ -139,17 +139,7 @@ impl<R: Real> Rasterizer<R> for CpuRasterizer {
     }
 
     fn backward(&self, map: &GaussianMap<R>, view: &View, render: &Render<R>, grads: &PixelGrads<R>) -> Result<Gradients<R>> {
-        let n = render.width * render.height;
-        for (name, g) in [("intensity", grads.intensity), ("depth", grads.depth), ("opacity", grads.opacity)] {
-            if !g.is_empty() && g.len() != n {
-                return Err(SlamError::Invalid(format!(
-                    "{name} gradient has {} values for a {}×{} image",
-                    g.len(),
-                    render.width,
-                    render.height
-                )));
-            }
-        }
+        grads.planes(render)?;
         let cam = CameraParams::<R>::new(view);
         let state = &render.state;
         let n_tiles = state.tiles.tiles_x * state.tiles.tiles_y;

@@ -125,6 +125,26 @@ pub struct PixelGrads<'a, R: Real> {
     pub opacity: &'a [R],
 }
 
+impl<R: Real> PixelGrads<'_, R> {
+    /// The three planes (`None`: zero), each checked to have one value per pixel of `render`.
+    pub fn planes(&self, render: &Render<R>) -> Result<[Option<&[R]>; 3]> {
+        let n = render.width * render.height;
+        let mut planes = [None, None, None];
+        for (k, (name, g)) in [("intensity", self.intensity), ("depth", self.depth), ("opacity", self.opacity)].into_iter().enumerate() {
+            if !g.is_empty() && g.len() != n {
+                return Err(crate::error::SlamError::Invalid(format!(
+                    "{name} gradient has {} values for a {}×{} image",
+                    g.len(),
+                    render.width,
+                    render.height
+                )));
+            }
+            planes[k] = (!g.is_empty()).then_some(g);
+        }
+        Ok(planes)
+    }
+}
+
 /// Gradients of every Gaussian parameter (same layout as the map) and of the pose.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Gradients<R: Real> {

@@ -175,19 +175,7 @@ impl WgpuRasterizer {
 
     /// Gradients of an f32 render made by this backend.
     pub fn backward_f32(&self, map: &GaussianMap<f32>, render: &Render<f32>, grads: &PixelGrads<f32>) -> Result<Gradients<f32>> {
-        let n = render.width * render.height;
-        let mut planes = [None, None, None];
-        for (k, (name, g)) in [("intensity", grads.intensity), ("depth", grads.depth), ("opacity", grads.opacity)].into_iter().enumerate() {
-            if !g.is_empty() && g.len() != n {
-                return Err(SlamError::Invalid(format!(
-                    "{name} gradient has {} values for a {}×{} image",
-                    g.len(),
-                    render.width,
-                    render.height
-                )));
-            }
-            planes[k] = (!g.is_empty()).then_some(g);
-        }
+        let planes = grads.planes(render)?;
         let gpu = render
             .state
             .gpu
