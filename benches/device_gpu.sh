@@ -4,10 +4,11 @@
 # built elsewhere and carried as target/release/isotherm, gsplat installed from carried wheels
 # (.wheels/), and the SLAM map of desk-halfsphere-fast in .bench/. Every table goes to $OUT.
 #
-#   benches/device_gpu.sh [all]    # raster, slam, gsplat in that order (fits one 10-minute call)
+#   benches/device_gpu.sh [all]    # raster, slam, gsplat, trgs in that order (one 10-minute call)
 #   benches/device_gpu.sh raster   # the wgpu rasterizer (and the CPU one on the same machine)
 #   benches/device_gpu.sh slam     # PI-EAT-SLAM on wgpu, desk-halfsphere-fast (320×256)
 #   benches/device_gpu.sh gsplat   # gsplat on the same maps and views, our wgpu timed in the same run
+#   benches/device_gpu.sh trgs     # TRGS-SLAM on wgpu, 60 frames of a 320×256 walk at 160×128
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/isotherm-gpu}
@@ -45,10 +46,18 @@ slam() {
     timeout 120 "$B" bench-slam /tmp/seq-desk --backend wgpu --runs 1 > "$OUT/slam_pi_eat_wgpu.md" 2>&1
 }
 
+trgs() {
+    timeout 60 "$B" generate scenarios/thermal-inertial-stress/time-offset-5ms.toml --out /tmp/seq-ti --no-rosbag \
+        --no-ground-truth-images --force >> "$OUT/generate.txt" 2>&1
+    timeout 120 "$B" bench-slam /tmp/seq-ti --system trgs --backend wgpu --runs 1 --set max_frames=60 \
+        > "$OUT/slam_trgs_wgpu.md" 2>&1
+}
+
 all() {
     raster
     slam
     gsplat
+    trgs
 }
 
 "${1:-all}"
