@@ -130,7 +130,6 @@ impl WgpuRasterizer {
     /// once the entry counts are back, every view's sort and blend in a second one.
     pub fn render_views_f32(&self, map: &GaussianMap<f32>, views: &[View]) -> Result<Vec<Render<f32>>> {
         let cams = views.iter().map(|v| camera_uniform(map.len(), v)).collect::<Result<Vec<_>>>()?;
-        let params = pack(map);
         let bytes = 4 * (PARAMS as u64 + 6) * map.len() as u64;
         if bytes > self.max_binding_bytes() {
             return Err(GpuError::Device(format!(
@@ -141,6 +140,7 @@ impl WgpuRasterizer {
             ))
             .into());
         }
+        let params = pack(map);
         let ctx = &self.inner.ctx;
         let mut frames: Vec<Frame> = views.iter().map(|_| self.take_frame()).collect();
         let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
