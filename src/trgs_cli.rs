@@ -6,6 +6,8 @@
 //!   as every system ([`crate::slam_cli::write_common`]);
 //! - `frames.csv`: per frame Gauss–Newton steps, residual, coverage, lost / keyframe /
 //!   relocalised flags, whether blur is modelled and the IMU initialised, times;
+//! - `tracked.tum`: every frame's pose as tracking left it (before later keyframes' mapping
+//!   moved the spline), in the final world frame;
 //! - `timing.json`: per-stage medians, FPS, peak memory;
 //! - `imu.json`: every IMU initialisation and update (scale, gravity, biases), the refusals;
 //! - `fpn.exr`: the estimated pixel-wise FPN at the last frame (working grid);
@@ -67,6 +69,7 @@ fn json<T: serde::Serialize>(value: &T) -> Result<Vec<u8>> {
 pub fn write_outputs(dir: &Path, output: &TrgsOutput, config: &TrgsConfig) -> Result<()> {
     write_common(dir, &output.common)?;
     isotherm_sequence::atomic::write_file(&dir.join("frames.csv"), frames_csv(output).as_bytes())?;
+    write_tum(&dir.join("tracked.tum"), &output.tracked)?;
     isotherm_sequence::atomic::write_file(&dir.join("timing.json"), &json(&output.timing)?)?;
     isotherm_sequence::atomic::write_file(&dir.join("imu.json"), &json(&output.imu)?)?;
     if !output.renders_online.is_empty() {

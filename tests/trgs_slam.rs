@@ -75,6 +75,7 @@ fn trgs_writes_every_output_tracks_within_the_bound_and_is_deterministic() {
         "keyframes.tum",
         "map.ply",
         "frames.csv",
+        "tracked.tum",
         "timing.json",
         "imu.json",
         "fpn.exr",
@@ -84,8 +85,10 @@ fn trgs_writes_every_output_tracks_within_the_bound_and_is_deterministic() {
     ] {
         assert!(out.join(file).is_file(), "{file} missing");
     }
-    let poses = std::fs::read_to_string(out.join("trajectory.tum")).unwrap().lines().filter(|l| !l.starts_with('#')).count();
-    assert_eq!(poses, 90);
+    for file in ["trajectory.tum", "tracked.tum"] {
+        let poses = std::fs::read_to_string(out.join(file)).unwrap().lines().filter(|l| !l.starts_with('#')).count();
+        assert_eq!(poses, 90, "{file}");
+    }
     assert_eq!(std::fs::read_dir(out.join("renders")).unwrap().count(), 9);
     assert_eq!(std::fs::read_dir(out.join("online/renders")).unwrap().count(), 9);
     // Restoration against the exact sharp radiance: the refinement must improve it (measured
@@ -118,7 +121,7 @@ fn trgs_writes_every_output_tracks_within_the_bound_and_is_deterministic() {
         o
     };
     let (a, b) = (short("1", "t1"), short("2", "t2"));
-    for file in ["trajectory.tum", "map.ply", "fpn.exr"] {
+    for file in ["trajectory.tum", "tracked.tum", "map.ply", "fpn.exr"] {
         assert_eq!(std::fs::read(a.join(file)).unwrap(), std::fs::read(b.join(file)).unwrap(), "{file} differs between 1 and 2 threads");
     }
 }

@@ -149,6 +149,10 @@ pub struct TrackingParams {
     pub lost_residual: f64,
     /// Levenberg–Marquardt damping relative to the diagonal.
     pub damping: f64,
+    /// Leave fixed the control points through which a correction would move the previous
+    /// tracked frame's pose by more than this share of it (1: every point that shapes the new
+    /// frame moves, as in the official code).
+    pub previous_pose_leak: f64,
 }
 
 impl Default for TrackingParams {
@@ -161,6 +165,7 @@ impl Default for TrackingParams {
             gyro_weight: 1e-2,
             lost_residual: 0.15,
             damping: 1e-3,
+            previous_pose_leak: 1.0,
         }
     }
 }
@@ -282,13 +287,28 @@ pub struct ImuParams {
     pub second_stage_iterations: usize,
     /// The calibration's noise densities are multiplied by this in the loss.
     pub noise_factor: f64,
-    /// IMU samples summed per equation of the initialisation (see `ImuInitOptions`).
+    /// IMU samples per equation of the initialisation (see `ImuInitOptions`): the box window's
+    /// length, or with `position_windows` the hat window's half-width.
     pub window_samples: usize,
+    /// Hat windows over the spline's positions instead of box windows over its accelerations
+    /// (`ImuInitOptions::position_windows`). Measured on the medium indoor walk (sharp mode,
+    /// 12 s): the tracked trajectory's acceleration error is 20× its signal over 0.1 s, and
+    /// every box-window initialisation came out at a scale ≈ 0 and was refused; a unit test
+    /// with 1 cm of control-point jitter gives −85 % (box, 0.1 s) against −2 % (hat, 0.75 s).
+    pub position_windows: bool,
 }
 
 impl Default for ImuParams {
     fn default() -> Self {
-        Self { init_time_s: 10.0, update_period_s: 10.0, second_stage_iterations: 400, noise_factor: 10.0, window_samples: 40 }
+        Self {
+            init_time_s: 10.0,
+            update_period_s: 10.0,
+            second_stage_iterations: 400,
+            noise_factor: 10.0,
+            // 0.75 s at 400 Hz.
+            window_samples: 300,
+            position_windows: true,
+        }
     }
 }
 

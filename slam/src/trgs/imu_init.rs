@@ -41,6 +41,14 @@
 //!    window equations, the refinement with the closed-form Jacobians ∂/∂s = −A_w,
 //!    ∂/∂δ_g = n_w·∂g/∂δ_g, ∂/∂b_a = −B_w (over σ_a·√n_w).
 //!
+//! 6. Position windows ([`ImuInitOptions::position_windows`]): the box sum of step 5 still
+//!    takes the spline's acceleration, and jitter of the tracked poses, differentiated twice,
+//!    swamps it (measured on a tracked walk, TRGS-SLAM sharp mode: 33 m/s² of error against
+//!    1.7 m/s² of signal over 0.1 s). Weighting the samples of a window of half-width Δ by the
+//!    hat Δ − |t − t_c| turns Σ w·a into p(t_c − Δ) − 2·p(t_c) + p(t_c + Δ), a second difference
+//!    of positions: pose jitter σ_p enters as √6·σ_p/Δ² instead of ≈ σ_p/knot². The equation
+//!    of a window is that of step 5 with hat weights (see `hat_windows`).
+//!
 //! Applying the result ([`WorldAlignment`]): the new world w' has w'_from_w = (s·R_a, 0), R_a the
 //! smallest rotation taking the estimated gravity direction ĝ to (0, 0, −1), so that
 //! R_w'c = R_a·R_wc and p_w' = s·R_a·p_w (origin kept, yaw left as it was). The control points
@@ -83,6 +91,10 @@ pub struct ImuInitOptions {
     /// Consecutive samples summed into one equation (1: every sample its own, the per-sample
     /// model; more: the integrated model of the module documentation, step 5).
     pub window_samples: usize,
+    /// With `window_samples` = n > 1: weigh the 2n samples of a window by a hat and take the
+    /// spline's positions instead of its accelerations (step 6 of the module documentation);
+    /// false: the box windows of step 5.
+    pub position_windows: bool,
 }
 
 impl Default for ImuInitOptions {
@@ -99,6 +111,7 @@ impl Default for ImuInitOptions {
             // Beyond 1e4 the equilibrated columns are collinear to 1e-8 in squared terms.
             max_condition_number: 1e4,
             window_samples: 1,
+            position_windows: false,
         }
     }
 }
@@ -237,8 +250,10 @@ impl WorldAlignment {
 /// What one sample (or a window of summed samples) contributes, read once from the spline.
 #[derive(Clone, Copy)]
 struct SampleTerms {
-    /// Samples summed (1 for a sample).
+    /// Σ of the samples' weights (1 for a sample; s² for a hat window, step 6).
     count: f64,
+    /// Σ of the squared weights (the noise variance of the window over σ_a²).
+    noise_weight_sq: f64,
     /// R_wi.
     world_from_imu: Matrix3<f64>,
     /// Spline acceleration a (world, visual units/s²).
@@ -261,6 +276,7 @@ fn sample_terms(spline: &UniformPoseSpline, sample: &ImuSample, extrinsics: &Imu
     let world_from_imu = r_wc * r_ci;
     Ok(SampleTerms {
         count: 1.0,
+        noise_weight_sq: 1.0,
         world_from_imu,
         acceleration: s.acceleration_in_world_m_s2,
         rotated_specific_force_m_s2: world_from_imu * sample.accel_m_s2 - r_wc * lever_acceleration,
@@ -378,6 +394,7 @@ fn windows(terms: &[SampleTerms], size: usize) -> Vec<SampleTerms> {
         .chunks(size.max(1))
         .map(|chunk| SampleTerms {
             count: chunk.iter().map(|t| t.count).sum(),
+            noise_weight_sq: chunk.iter().map(|t| t.noise_weight_sq).sum(),
             world_from_imu: chunk.iter().map(|t| t.world_from_imu).sum(),
             acceleration: chunk.iter().map(|t| t.acceleration).sum(),
             rotated_specific_force_m_s2: chunk.iter().map(|t| t.rotated_specific_force_m_s2).sum(),
@@ -386,13 +403,60 @@ fn windows(terms: &[SampleTerms], size: usize) -> Vec<SampleTerms> {
         .collect()
 }
 
+/// Hat windows (step 6): consecutive runs of 2n + 1 samples, k = 0…2n, centre c = n, weighted
+/// w_k = Δt·(Δ − |t_k − t_c|) with Δ = (t_2n − t_0)/2 and Δt = Δ/n, so that Σ_k w_k·a(t_k) ≈
+/// ∫ (Δ − |t − t_c|)·a(t) dt = p(t_0) − 2·p(t_c) + p(t_2n): the acceleration column is that
+/// second difference of the spline's positions (no derivative of the spline), the other sums are
+/// weighted by w_k. Windows overlap by half (stride n): in the unit test with jitter that
+/// halved the gravity error (0.7° → 0.3°); their noise is then correlated, so the σ of step 4
+/// is optimistic by up to √2.
+fn hat_windows(
+    spline: &UniformPoseSpline,
+    samples: &[ImuSample],
+    terms: &[SampleTerms],
+    half: usize,
+    extrinsics: &ImuExtrinsics,
+) -> Result<Vec<SampleTerms>, ImuInitError> {
+    let position = |sample: &ImuSample| {
+        spline
+            .sample_at(sample.timestamp_ns, -extrinsics.timeshift_cam_imu_s)
+            .map(|s| s.world_from_camera.translation.vector)
+            .map_err(|source| ImuInitError::SampleOutsideSpline { timestamp_ns: sample.timestamp_ns, source })
+    };
+    let span = 2 * half.max(1);
+    let mut out = Vec::new();
+    for start in (0..samples.len().saturating_sub(span)).step_by(span / 2) {
+        let (first, centre, last) = (&samples[start], &samples[start + span / 2], &samples[start + span]);
+        let half_s = (last.timestamp_ns - first.timestamp_ns) as f64 * 1e-9 / 2.0;
+        let dt_s = half_s / (span / 2) as f64;
+        let mut w = SampleTerms {
+            count: 0.0,
+            noise_weight_sq: 0.0,
+            world_from_imu: Matrix3::zeros(),
+            acceleration: position(first)? - 2.0 * position(centre)? + position(last)?,
+            rotated_specific_force_m_s2: Vector3::zeros(),
+            gyro_difference_rad_s: Vector3::zeros(),
+        };
+        for (sample, t) in samples[start..=start + span].iter().zip(&terms[start..=start + span]) {
+            let weight = dt_s * (half_s - ((sample.timestamp_ns - centre.timestamp_ns) as f64 * 1e-9).abs()).max(0.0);
+            w.count += weight;
+            w.noise_weight_sq += weight * weight;
+            w.world_from_imu += t.world_from_imu * weight;
+            w.rotated_specific_force_m_s2 += t.rotated_specific_force_m_s2 * weight;
+            w.gyro_difference_rad_s += t.gyro_difference_rad_s * weight;
+        }
+        out.push(w);
+    }
+    Ok(out)
+}
+
 /// Normal equations of the refinement on summed windows, in the world frame (step 5):
 /// r_w = (Y_w − s·A_w + n_w·g − B_w·b_a)/(σ_a·√n_w); Σ|r|² reports the window means n_w⁻¹·r_w·σ.
 fn window_normal(windows: &[SampleTerms], biases: &ImuBiases, state: &ImuState, noise: &ImuNoise) -> Normal {
     let mut normal = Normal { h: SMatrix::zeros(), gradient: SVector::zeros(), accel_sum_squares_m2_s4: 0.0 };
     let (g, g_jacobian) = (state.gravity.gravity_m_s2(), state.gravity.gravity_jacobian());
     for w in windows {
-        let sigma = noise.accel_sigma_m_s2 * w.count.sqrt();
+        let sigma = noise.accel_sigma_m_s2 * w.noise_weight_sq.sqrt();
         let r = (w.rotated_specific_force_m_s2 - w.acceleration * state.scale + g * w.count - w.world_from_imu * biases.accel_m_s2) / sigma;
         let mut j = SMatrix::<f64, 3, REFINED_UNKNOWNS>::zeros();
         j.set_column(0, &(-w.acceleration / sigma));
@@ -475,7 +539,14 @@ pub fn initialise(
     let terms = samples.iter().map(|s| sample_terms(spline, s, extrinsics)).collect::<Result<Vec<_>, _>>()?;
     let n = terms.len() as f64;
     let gyro_bias_rad_s = terms.iter().map(|t| t.gyro_difference_rad_s).sum::<Vector3<f64>>() / n;
-    let summed = if options.window_samples > 1 { windows(&terms, options.window_samples) } else { terms.clone() };
+    let summed = match (options.window_samples > 1, options.position_windows) {
+        (true, true) => hat_windows(spline, samples, &terms, options.window_samples, extrinsics)?,
+        (true, false) => windows(&terms, options.window_samples),
+        (false, _) => terms.clone(),
+    };
+    if summed.len() < 3 {
+        return Err(ImuInitError::TooFewSamples { found: samples.len(), needed: 6 * options.window_samples.max(1) });
+    }
     let linear = solve_linear(&summed)?;
     let start_direction =
         if linear.gravity_m_s2.norm() > 0.0 { linear.gravity_m_s2 } else { terms.iter().map(|t| -t.rotated_specific_force_m_s2).sum() };

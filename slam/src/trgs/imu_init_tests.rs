@@ -305,3 +305,68 @@ fn summed_windows_recover_exact_values_and_single_windows_match_the_imu_residual
     eprintln!("single windows vs imu_residual: H {h_error:.2e}, gradient {gradient_error:.2e}, cost {cost_error:.2e}");
     assert!(h_error < EXACT_TOLERANCE && gradient_error < EXACT_TOLERANCE && cost_error < EXACT_TOLERANCE);
 }
+
+/// A 10 s walk-like metric spline at TRGS-SLAM's knots (half a 30 Hz frame period): 0.7 m/s
+/// forward with a 2.5 Hz gait bob and a slow sway (about 1 m/s² of acceleration), heading and
+/// pitch wandering by small random steps.
+fn walk_spline(rng: &mut Lcg) -> UniformPoseSpline {
+    let knot_s = 1.0 / 60.0;
+    let mut rotation = so3::exp(&Vector3::new(-1.6, 0.1, 0.2));
+    let points = (0..600)
+        .map(|k| {
+            let t = k as f64 * knot_s;
+            rotation = so3::renormalize(&(rotation * so3::exp(&(rng.vector() * 0.02))));
+            let tau = std::f64::consts::TAU;
+            let position_m = Vector3::new(0.7 * t, 0.3 * (tau * 0.3 * t).sin(), 0.03 * (tau * 2.5 * t).sin());
+            ControlPoint { rotation: Rotation3::from(rotation), position_m }
+        })
+        .collect();
+    UniformPoseSpline::new(0, (knot_s * 1e9).round() as i64, points).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The spline with independent N(0, σ²) noise on every control point's position (visual units).
+fn jittered(spline: &UniformPoseSpline, sigma: f64, rng: &mut Lcg) -> UniformPoseSpline {
+    let points = spline
+        .control_points()
+        .iter()
+        .map(|c| ControlPoint { rotation: c.rotation, position_m: c.position_m + rng.normal_vector() * sigma })
+        .collect();
+    UniformPoseSpline::new(spline.start_ns(), spline.knot_interval_ns(), points).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn position_windows_recover_the_scale_from_a_jittered_visual_spline_where_acceleration_windows_fail() {
+    let mut rng = Lcg(47);
+    let metric = walk_spline(&mut rng);
+    let samples = imu_samples(&metric, &true_biases(), Some(&mut rng));
+    let frame = VisualFrame::new();
+    let visual = frame.apply(&metric);
+    // Judge the estimates themselves: no degeneracy bounds.
+    let loose = ImuInitOptions {
+        max_relative_scale_sigma: f64::INFINITY,
+        max_gravity_sigma_rad: f64::INFINITY,
+        max_accel_bias_sigma_m_s2: f64::INFINITY,
+        max_condition_number: f64::INFINITY,
+        ..ImuInitOptions::default()
+    };
+    let boxes = ImuInitOptions { window_samples: 20, ..loose };
+    let hats = ImuInitOptions { window_samples: 150, position_windows: true, ..loose };
+    let scale_error = |spline: &UniformPoseSpline, options: &ImuInitOptions| {
+        let init = initialise(spline, &samples, &extrinsics(), &noise(), options).unwrap_or_else(|e| panic!("{e}"));
+        (init.scale * VISUAL_PER_METRE - 1.0, init.gravity.direction().angle(&frame.gravity_direction()))
+    };
+    // Without jitter both are right (the hat's quadrature error is O(Δt²·ȧ)).
+    let (exact_box, _) = scale_error(&visual, &boxes);
+    let (exact_hat, exact_gravity) = scale_error(&visual, &hats);
+    // 1 cm of position jitter per control point, as measured on tracked walks.
+    let noisy = jittered(&visual, 0.01 * VISUAL_PER_METRE, &mut rng);
+    let (jitter_box, _) = scale_error(&noisy, &boxes);
+    let (jitter_hat, jitter_gravity) = scale_error(&noisy, &hats);
+    eprintln!(
+        "scale error: exact box {exact_box:.2e}, hat {exact_hat:.2e} (gravity {exact_gravity:.2e} rad); \
+         1 cm jitter box {jitter_box:.3}, hat {jitter_hat:.3} (gravity {jitter_gravity:.2e} rad)"
+    );
+    assert!(exact_box.abs() < 1e-2 && exact_hat.abs() < 1e-2 && exact_gravity < 1e-2);
+    assert!(jitter_box < -0.5, "the box windows' scale should collapse under jitter: {jitter_box}");
+    assert!(jitter_hat.abs() < 0.05 && jitter_gravity < 0.02, "hat windows: scale {jitter_hat}, gravity {jitter_gravity} rad");
+}

@@ -60,7 +60,11 @@ impl TrgsSlam {
         let shift = isotherm_sequence::seconds_to_ns(self.extrinsics.timeshift_cam_imu_s);
         let (lo, hi) = (spline.start_ns() + 2 * spline.knot_interval_ns(), timestamp_ns - 2 * spline.knot_interval_ns());
         let samples: Vec<_> = self.imu.iter().filter(|s| s.timestamp_ns - shift >= lo && s.timestamp_ns - shift <= hi).copied().collect();
-        let options = super::ImuInitOptions { window_samples: self.config.imu.window_samples, ..Default::default() };
+        let options = super::ImuInitOptions {
+            window_samples: self.config.imu.window_samples,
+            position_windows: self.config.imu.position_windows,
+            ..Default::default()
+        };
         let result = super::initialise(spline, &samples, &self.extrinsics, &noise, &options).map_err(|e| e.to_string()).and_then(plausible);
         match result {
             Ok(init) => {

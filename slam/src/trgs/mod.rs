@@ -350,8 +350,16 @@ impl TrgsSlam {
         let record = frame.record;
         self.extend(record.first_row_ns, record.timestamp_ns)?;
         let spline = self.spline.as_ref().ok_or_else(|| SlamError::Invalid("no trajectory yet".into()))?;
-        let first_free = spline.evaluate_with_jacobians(record.timestamp_ns, 0.0).map_err(invalid)?.jacobians.first_control_point;
+        let mut first_free = spline.evaluate_with_jacobians(record.timestamp_ns, 0.0).map_err(invalid)?.jacobians.first_control_point;
         let from = self.tracked.last().map_or(record.timestamp_ns, |p| p.timestamp_ns);
+        if self.config.tracking.previous_pose_leak < 1.0 && !self.tracked.is_empty() {
+            let previous = spline.evaluate_with_jacobians(from, 0.0).map_err(invalid)?.jacobians;
+            let w = previous.position_weights;
+            let leak = |m: usize| (0..w.len()).filter(|&i| previous.first_control_point + i >= m).map(|i| w[i]).sum::<f64>();
+            while first_free + 1 < spline.control_points().len() && leak(first_free) > self.config.tracking.previous_pose_leak {
+                first_free += 1;
+            }
+        }
         let imu = self.imu_context(
             from,
             record.first_row_ns + isotherm_sequence::seconds_to_ns(self.weights().schedule.readout_duration_s),
@@ -649,12 +657,19 @@ impl TrgsSlam {
             fps: self.logs.len() as f64 / total_s.max(1e-9),
             peak_memory_mib: crate::system::peak_memory_mib(),
         };
+        let tracked = self
+            .tracked
+            .iter()
+            .filter(|p| p.pose.translation.vector.iter().chain(p.pose.rotation.coords.iter()).all(|v| v.is_finite()))
+            .copied()
+            .collect();
         let mut imu = self.estimates.clone();
         imu.gyro_bias_rad_s = self.biases.gyro_rad_s.into();
         imu.accel_bias_m_s2 = self.biases.accel_m_s2.into();
         Ok(TrgsOutput {
             common: SlamOutput { trajectory, keyframes, map: self.map.map.clone(), renders },
             frames: self.logs,
+            tracked,
             timing,
             imu,
             fpn: Image { width: w, height: h, data: fpn_values },

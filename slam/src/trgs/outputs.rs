@@ -109,6 +109,9 @@ pub struct TrgsOutput {
     pub common: SlamOutput,
     /// Per-frame log.
     pub frames: Vec<TrgsFrameLog>,
+    /// Every frame's pose as tracking left it (before later mapping moved the spline; in the
+    /// final world frame): `trajectory` minus `tracked` is what mapping changed afterwards.
+    pub tracked: Vec<isotherm_sequence::StampedPose>,
     /// Stage times.
     pub timing: TrgsTiming,
     /// IMU estimates.

@@ -16,6 +16,12 @@
 //! rasters' Jacobians with the same weights and taps as their intensities. Steps stop when
 //! |δ| and |ε| fall below the convergence thresholds (the official criterion), after
 //! `max_iterations`, or when a step does not lower the cost (it is then undone).
+//!
+//! When `first_free` leaves some of a raster's four control points fixed (the caller keeps
+//! the points that shape earlier frames' poses fixed), the raster moves by part of the
+//! correction only: its rotation by A_l·ε, A_l = Σ_free ∂ε_l/∂δ_k, and its position by b_l·δ,
+//! b_l = Σ_free B_k (the spline's Jacobians), and the raster's Jacobian is mapped through them
+//! (A_l = I, b_l = 1 when all four are free: the rigid case above).
 
 use super::config::TrackingParams;
 use super::imu_terms::ImuContext;
@@ -25,7 +31,7 @@ use crate::raster::camera::Intrinsics;
 use crate::raster::{Backend, Render};
 use crate::trajectory::UniformPoseSpline;
 use crate::GaussianMap;
-use nalgebra::{Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
 
 /// What one frame's tracking sees.
@@ -68,10 +74,7 @@ pub struct TrackingReport {
     pub first_render_ms: f64,
 }
 
-fn render_frame(
-    spline: &UniformPoseSpline,
-    input: &TrackingInput,
-) -> crate::Result<(MicrobolometerRender<f32>, Vec<nalgebra::Rotation3<f64>>)> {
+fn render_frame(spline: &UniformPoseSpline, input: &TrackingInput) -> crate::Result<MicrobolometerRender<f32>> {
     let poses = raster_poses(spline, &input.weights.schedule, input.first_row_ns).map_err(invalid)?;
     let frame = FrameInput {
         intrinsics: input.intrinsics,
@@ -79,17 +82,51 @@ fn render_frame(
         timestamp_ns: input.first_row_ns,
         offsets: input.offsets,
     };
-    let out = render(&input.backend, input.map, input.weights, &frame).map_err(invalid)?;
-    let rotations = poses.camera_from_world.iter().map(|p| p.rotation.inverse().to_rotation_matrix()).collect();
-    Ok((out, rotations))
+    render(&input.backend, input.map, input.weights, &frame).map_err(invalid)
 }
 
 pub(crate) fn invalid(e: impl std::fmt::Display) -> crate::SlamError {
     crate::SlamError::Invalid(e.to_string())
 }
 
+/// How much of a correction of the free control points reaches one raster's pose.
+#[derive(Debug, Clone, Copy)]
+struct RasterFreedom {
+    /// world_from_camera rotation of the raster.
+    rotation: nalgebra::Rotation3<f64>,
+    /// ∂ε_raster/∂ε (A_l of the module documentation).
+    rotation_share: Matrix3<f64>,
+    /// ∂p_raster/∂δ (b_l).
+    position_share: f64,
+}
+
+/// The rasters' [`RasterFreedom`] under a correction of the control points from `first_free` on.
+fn raster_freedom(spline: &UniformPoseSpline, input: &TrackingInput, first_free: usize) -> crate::Result<Vec<RasterFreedom>> {
+    let evaluations: Vec<_> = input
+        .weights
+        .schedule
+        .offsets_s
+        .iter()
+        .map(|&offset_s| spline.evaluate_with_jacobians(input.first_row_ns, offset_s))
+        .collect::<std::result::Result<_, _>>()
+        .map_err(invalid)?;
+    Ok(evaluations
+        .iter()
+        .map(|e| {
+            let j = &e.jacobians;
+            let free = |k: usize| j.first_control_point + k >= first_free;
+            RasterFreedom {
+                rotation: e.sample.world_from_camera.rotation.to_rotation_matrix(),
+                rotation_share: (0..j.rotation_wrt_rotation.len()).filter(|&k| free(k)).map(|k| j.rotation_wrt_rotation[k]).sum(),
+                position_share: (0..j.position_weights.len()).filter(|&k| free(k)).map(|k| j.position_weights[k]).sum(),
+            }
+        })
+        .collect())
+}
+
 /// Per raster pixel, ∂R(q)/∂(ε, δ) as six channel images (zero where the opacity is ≤ ½).
-fn raster_jacobian(r: &Render<f32>, k: &Intrinsics, world_from_camera_rotation: &nalgebra::Rotation3<f64>) -> [Vec<f32>; 6] {
+fn raster_jacobian(r: &Render<f32>, k: &Intrinsics, freedom: &RasterFreedom) -> [Vec<f32>; 6] {
+    let world_from_camera_rotation = &freedom.rotation;
     let (w, h) = (r.width, r.height);
     let rows: Vec<[f32; 6]> = (0..w * h)
         .into_par_iter()
@@ -113,8 +150,8 @@ fn raster_jacobian(r: &Render<f32>, k: &Intrinsics, world_from_camera_rotation: 
             let d_rho = -g;
             let d_theta = -point.cross(&g);
             // ξ = (−R_lᵀδ, −ε): ∂/∂ε = −∂/∂θ, ∂/∂δ = −R_l·∂/∂ρ.
-            let d_eps = -d_theta;
-            let d_delta = -(world_from_camera_rotation * d_rho);
+            let d_eps = freedom.rotation_share.transpose() * -d_theta;
+            let d_delta = -(world_from_camera_rotation * d_rho) * freedom.position_share;
             [d_eps.x as f32, d_eps.y as f32, d_eps.z as f32, d_delta.x as f32, d_delta.y as f32, d_delta.z as f32]
         })
         .collect();
@@ -122,9 +159,8 @@ fn raster_jacobian(r: &Render<f32>, k: &Intrinsics, world_from_camera_rotation: 
 }
 
 /// Raw-pixel Jacobian rows: the rasters' Jacobians combined like their intensities.
-fn frame_jacobian(out: &MicrobolometerRender<f32>, rotations: &[nalgebra::Rotation3<f64>], input: &TrackingInput) -> Vec<[f32; 6]> {
-    let per_raster: Vec<[Vec<f32>; 6]> =
-        out.rasters.iter().zip(rotations).map(|(r, rot)| raster_jacobian(r, &input.intrinsics, rot)).collect();
+fn frame_jacobian(out: &MicrobolometerRender<f32>, freedom: &[RasterFreedom], input: &TrackingInput) -> Vec<[f32; 6]> {
+    let per_raster: Vec<[Vec<f32>; 6]> = out.rasters.iter().zip(freedom).map(|(r, f)| raster_jacobian(r, &input.intrinsics, f)).collect();
     let channels: Vec<Vec<f32>> = (0..6)
         .map(|c| {
             let views: Vec<&[f32]> = per_raster.iter().map(|j| j[c].as_slice()).collect();
@@ -181,14 +217,14 @@ const MAX_REJECTED_STEPS: usize = 4;
 /// The normal equations at the current render (None when too few pixels are covered).
 fn normal_equations(
     out: &MicrobolometerRender<f32>,
-    rotations: &[nalgebra::Rotation3<f64>],
     input: &TrackingInput,
     spline: &UniformPoseSpline,
     first_free: usize,
     params: &TrackingParams,
     report: &mut TrackingReport,
-) -> Option<(Matrix6<f64>, Vector6<f64>)> {
-    let jac = frame_jacobian(out, rotations, input);
+) -> crate::Result<Option<(Matrix6<f64>, Vector6<f64>)>> {
+    let freedom = raster_freedom(spline, input, first_free)?;
+    let jac = frame_jacobian(out, &freedom, input);
     let n = out.image.len() as f64;
     let (mut h, mut b) = (Matrix6::<f64>::zeros(), Vector6::<f64>::zeros());
     let mut covered = 0usize;
@@ -205,12 +241,12 @@ fn normal_equations(
     }
     report.covered_fraction = covered as f64 / n;
     if covered < 12 {
-        return None;
+        return Ok(None);
     }
     if let Some(imu) = &input.imu {
         imu.add_rigid_normal_equations(spline, first_free, &mut h, &mut b);
     }
-    Some((h, b))
+    Ok(Some((h, b)))
 }
 
 /// Tracks one frame by moving the control points from `first_free` on.
@@ -222,7 +258,7 @@ pub fn track(
 ) -> crate::Result<TrackingReport> {
     let mut report = TrackingReport::default();
     let render_start = std::time::Instant::now();
-    let (mut out, mut rotations) = render_frame(spline, input)?;
+    let mut out = render_frame(spline, input)?;
     report.first_render_ms = render_start.elapsed().as_secs_f64() * 1e3;
     let (photo, mut mean_abs) = photometric_cost(&out.image, input.observed, params.huber);
     let mut cost = photo + imu_cost(spline, &input.imu);
@@ -233,7 +269,7 @@ pub fn track(
         let (h, b) = match normal.take() {
             Some(hb) => hb,
             None => {
-                let Some(hb) = normal_equations(&out, &rotations, input, spline, first_free, params, &mut report) else { break };
+                let Some(hb) = normal_equations(&out, input, spline, first_free, params, &mut report)? else { break };
                 hb
             }
         };
@@ -244,7 +280,7 @@ pub fn track(
         let Some(step) = damped.cholesky().map(|c| -c.solve(&b)) else { break };
         let previous = spline.clone();
         apply(spline, first_free, &step);
-        let (new_out, new_rotations) = render_frame(spline, input)?;
+        let new_out = render_frame(spline, input)?;
         let (new_photo, new_abs) = photometric_cost(&new_out.image, input.observed, params.huber);
         let new_cost = new_photo + imu_cost(spline, &input.imu);
         if !(new_cost <= cost) {
@@ -256,7 +292,7 @@ pub fn track(
             continue;
         }
         damping = (damping / 3.0).max(1e-7);
-        (out, rotations, mean_abs, cost) = (new_out, new_rotations, new_abs, new_cost);
+        (out, mean_abs, cost) = (new_out, new_abs, new_cost);
         report.iterations += 1;
         let (rot, pos) = (Vector3::new(step[0], step[1], step[2]).norm(), Vector3::new(step[3], step[4], step[5]).norm());
         report.rotation_correction_rad += rot;

@@ -78,42 +78,56 @@ fn input<'a>(map: &'a GaussianMap<f32>, w: &'a PixelWeights, observed: &'a [f32]
 #[test]
 fn the_photometric_jacobian_matches_central_differences_of_the_render() {
     let map = scene(false);
-    let w = weights(3);
     let s = spline([0.0; 3], 0.0);
-    let first_free = 0;
     let observed = vec![0.0; 64 * 48];
-    let inp = input(&map, &w, &observed);
-    let (out, rotations) = render_frame(&s, &inp).unwrap();
-    let jac = frame_jacobian(&out, &rotations, &inp);
-    let h = 1e-4;
-    let (mut dot, mut norm_a, mut norm_b) = ([0.0; 6], [0.0; 6], [0.0; 6]);
-    for c in 0..6 {
-        let mut step = Vector6::zeros();
-        step[c] = h;
-        let (mut plus, mut minus) = (s.clone(), s.clone());
-        apply(&mut plus, first_free, &step);
-        apply(&mut minus, first_free, &(-step));
-        let (a, _) = render_frame(&plus, &inp).unwrap();
-        let (b, _) = render_frame(&minus, &inp).unwrap();
-        for p in 0..out.image.len() {
-            if jac[p].iter().all(|v| *v == 0.0) {
-                continue;
+    // All of the rasters' points free (the rigid case), and the earliest one or two of the
+    // last raster's four fixed (every raster then moves by part of the correction only:
+    // `RasterFreedom`; the rigid Jacobian is up to 2.3× too large there).
+    for num_rasters in [3, 5] {
+        let w = weights(num_rasters);
+        let inp = input(&map, &w, &observed);
+        let offset = *w.schedule.offsets_s.last().unwrap();
+        let last = s.evaluate_with_jacobians(FIRST_ROW_NS, offset).unwrap().jacobians.first_control_point;
+        for first_free in [0, last + 1, last + 2] {
+            let out = render_frame(&s, &inp).unwrap();
+            let freedom = raster_freedom(&s, &inp, first_free).unwrap();
+            let jac = frame_jacobian(&out, &freedom, &inp);
+            let h = 1e-4;
+            let (mut dot, mut norm_a, mut norm_b) = ([0.0; 6], [0.0; 6], [0.0; 6]);
+            for c in 0..6 {
+                let mut step = Vector6::zeros();
+                step[c] = h;
+                let (mut plus, mut minus) = (s.clone(), s.clone());
+                apply(&mut plus, first_free, &step);
+                apply(&mut minus, first_free, &(-step));
+                let a = render_frame(&plus, &inp).unwrap();
+                let b = render_frame(&minus, &inp).unwrap();
+                for p in 0..out.image.len() {
+                    if jac[p].iter().all(|v| *v == 0.0) {
+                        continue;
+                    }
+                    let fd = ((a.image[p] - b.image[p]) as f64) / (2.0 * h);
+                    let an = jac[p][c] as f64;
+                    dot[c] += fd * an;
+                    norm_a[c] += an * an;
+                    norm_b[c] += fd * fd;
+                }
             }
-            let fd = ((a.image[p] - b.image[p]) as f64) / (2.0 * h);
-            let an = jac[p][c] as f64;
-            dot[c] += fd * an;
-            norm_a[c] += an * an;
-            norm_b[c] += fd * fd;
+            // The direct-method Jacobian is a first-order image-motion model: exact for a smooth
+            // surface up to the splats' own change of shape under the motion. (At occlusion
+            // boundaries the blended depth makes it under-estimate translation by about 25 %, which
+            // only slows convergence: see the next test.) Roll, the weakest column, reaches cosine
+            // 0.96 / magnitude 0.93 in the rigid case and 0.91 / 0.88 with points fixed; the rigid
+            // Jacobian applied to the partial case is off by 2.3× in magnitude.
+            for c in 0..6 {
+                let cosine = dot[c] / (norm_a[c].sqrt() * norm_b[c].sqrt());
+                let ratio = norm_a[c].sqrt() / norm_b[c].sqrt();
+                assert!(
+                    cosine > 0.9 && (0.85..1.15).contains(&ratio),
+                "L={num_rasters}, first free {first_free} (last raster from {last}): column {c}: cosine {cosine:.3}, magnitude ratio {ratio:.3}"
+            );
+            }
         }
-    }
-    // The direct-method Jacobian is a first-order image-motion model: exact for a smooth
-    // surface up to the splats' own change of shape under the motion. (At occlusion
-    // boundaries the blended depth makes it under-estimate translation by about 25 %, which
-    // only slows convergence: see the next test.)
-    for c in 0..6 {
-        let cosine = dot[c] / (norm_a[c].sqrt() * norm_b[c].sqrt());
-        let ratio = norm_a[c].sqrt() / norm_b[c].sqrt();
-        assert!(cosine > 0.95 && (0.9..1.1).contains(&ratio), "column {c}: cosine {cosine:.3}, magnitude ratio {ratio:.3}");
     }
 }
 
@@ -124,8 +138,7 @@ fn tracking_recovers_a_perturbed_pose_sharp_and_with_blur() {
         let w = weights(num_rasters);
         let truth = spline([0.0; 3], 0.0);
         let inp0 = input(&map, &w, &[]);
-        let (observed, _) = render_frame(&truth, &TrackingInput { observed: &[], ..inp0 }).unwrap();
-        let observed = observed.image;
+        let observed = render_frame(&truth, &TrackingInput { observed: &[], ..inp0 }).unwrap().image;
         let inp = input(&map, &w, &observed);
         let first_free = 0;
         let mut estimate = truth.clone();
