@@ -66,6 +66,8 @@ use nalgebra::{DMatrix, Matrix3, Rotation3, SMatrix, SVector, Translation3, Unit
 /// largest are dropped by the pseudo-inverse (√ of f64 precision on a condition of squares).
 pub const PSEUDO_INVERSE_RELATIVE_CUTOFF: f64 = 1e-8;
 
+/// Sweeps after which the linear stage's SVD gives up (a 7×7 converges in tens).
+const SVD_MAX_ITERATIONS: usize = 10_000;
 /// Unknowns of the linear stage: s, g (3), b_a (3).
 const LINEAR_UNKNOWNS: usize = 7;
 /// Unknowns of the constrained refinement: s, δ_g (2), b_a (3).
@@ -306,7 +308,8 @@ fn equilibrate<const N: usize>(h: &SMatrix<f64, N, N>) -> (SMatrix<f64, N, N>, S
 
 /// √(λ_max/λ_min) of an equilibrated normal matrix (∞ for a zero diagonal or λ_min ≤ 0).
 fn condition_number<const N: usize>(equilibrated: &SMatrix<f64, N, N>, d: &SVector<f64, N>) -> f64 {
-    if d.iter().any(|x| *x == 0.0) {
+    // Also guards the eigen-decomposition, which does not terminate on non-finite input.
+    if d.iter().any(|x| *x == 0.0) || !equilibrated.iter().all(|x| x.is_finite()) {
         return f64::INFINITY;
     }
     let eigen = DMatrix::from_column_slice(N, N, equilibrated.as_slice()).symmetric_eigenvalues();
@@ -330,9 +333,18 @@ fn solve_linear(terms: &[SampleTerms]) -> Result<LinearSolution, ImuInitError> {
         h += a.transpose() * a;
         b += a.transpose() * t.rotated_specific_force_m_s2;
     }
+    if !(h.iter().chain(b.iter()).all(|v| v.is_finite())) {
+        // nalgebra's decompositions do not terminate on non-finite input.
+        let bad = terms.iter().position(|t| {
+            !(t.acceleration.iter().chain(t.rotated_specific_force_m_s2.iter()).chain(t.world_from_imu.iter()).all(|v| v.is_finite()))
+        });
+        return Err(ImuInitError::Invalid(format!("linear stage: non-finite equations (first at window {bad:?} of {})", terms.len())));
+    }
     let (equilibrated, d) = equilibrate(&h);
     let condition_number = condition_number(&equilibrated, &d);
-    let svd = equilibrated.svd(true, true);
+    let svd = equilibrated
+        .try_svd(true, true, f64::EPSILON, SVD_MAX_ITERATIONS)
+        .ok_or_else(|| ImuInitError::Invalid("linear stage: the SVD did not converge".into()))?;
     let cutoff = svd.singular_values.max() * PSEUDO_INVERSE_RELATIVE_CUTOFF;
     let scaled_b = b.component_mul(&d);
     let y = svd.solve(&scaled_b, cutoff).map_err(|e| ImuInitError::Invalid(format!("linear stage: {e}")))?;
@@ -565,6 +577,9 @@ pub fn initialise(
     let mut iterations = 0;
     while iterations < options.max_iterations {
         let Some(step) = normal.h.cholesky().map(|c| -c.solve(&normal.gradient)) else { break };
+        if !step.iter().all(|v| v.is_finite()) {
+            break;
+        }
         state.scale += step[0];
         state.gravity = state.gravity.perturbed(&[step[1], step[2]]);
         biases.accel_m_s2 += Vector3::new(step[3], step[4], step[5]);

@@ -370,3 +370,18 @@ fn position_windows_recover_the_scale_from_a_jittered_visual_spline_where_accele
     assert!(jitter_box < -0.5, "the box windows' scale should collapse under jitter: {jitter_box}");
     assert!(jitter_hat.abs() < 0.05 && jitter_gravity < 0.02, "hat windows: scale {jitter_hat}, gravity {jitter_gravity} rad");
 }
+
+#[test]
+fn overflowing_equations_are_an_error_not_a_hang() {
+    // nalgebra's SVD and eigen-decomposition loop forever on non-finite input; a finite sample
+    // whose square overflows must end in an error (it did hang a SLAM run before the guard).
+    let mut rng = Lcg(48);
+    let metric = excited_spline(&mut rng);
+    let mut samples = imu_samples(&metric, &true_biases(), None);
+    samples[100].accel_m_s2 = Vector3::new(1e300, -1e300, 1e300);
+    let visual = VisualFrame::new().apply(&metric);
+    for options in [ImuInitOptions::default(), ImuInitOptions { window_samples: 20, position_windows: true, ..ImuInitOptions::default() }] {
+        let result = initialise(&visual, &samples, &extrinsics(), &noise(), &options);
+        assert!(matches!(result, Err(ImuInitError::Invalid(_))), "{result:?}");
+    }
+}
