@@ -526,7 +526,7 @@ fn assess(
     } else if !(scale > 0.0) {
         Some(format!("non-positive scale {scale:.3e}"))
     } else if !(conditioning.scale_sigma <= options.max_relative_scale_sigma * scale) {
-        Some(format!("relative scale σ above {:.1e}", options.max_relative_scale_sigma))
+        Some(format!("relative scale σ above {:.1e} at scale {scale:.4}", options.max_relative_scale_sigma))
     } else if !(conditioning.gravity_sigma_rad <= options.max_gravity_sigma_rad) {
         Some(format!("gravity σ above {:.1e} rad", options.max_gravity_sigma_rad))
     } else if !(conditioning.accel_bias_sigma_m_s2 <= options.max_accel_bias_sigma_m_s2) {
