@@ -105,6 +105,12 @@ impl TrgsSlam {
         let scale = target.weight as f32;
         let grad_image: Vec<f32> = loss.grad.iter().map(|g| g * scale).collect();
         let grads = backward(&self.config.backend, &self.map.map, weights, &frame, &out, &grad_image).map_err(invalid)?;
+        // A non-finite step would poison the map or the control points for good (measured: a
+        // walk's spline went NaN from one step on and tracking was lost); skip it, count it.
+        if !(loss.value.is_finite() && map_is_finite(&grads.map) && grads.poses.iter().flatten().all(|v| v.is_finite())) {
+            self.nonfinite_mapping_steps += 1;
+            return Ok(loss.value);
+        }
         let mid = out.rasters.len() / 2;
         let camera_from_world = poses.camera_from_world[mid];
         let visible = out.rasters[mid].state.visible.clone();
@@ -131,8 +137,13 @@ impl TrgsSlam {
             }
         }
         let mut delta = vec![0.0; 6 * n_cp];
-        self.spline_adam.step(&mut delta, &flat, &rates);
-        if let Some(spline) = self.spline.as_mut() {
+        let finite = flat.iter().all(|v| v.is_finite());
+        if finite {
+            self.spline_adam.step(&mut delta, &flat, &rates);
+        } else {
+            self.nonfinite_mapping_steps += 1;
+        }
+        if let (Some(spline), true) = (self.spline.as_mut(), finite) {
             for (k, c) in spline.control_points_mut().iter_mut().enumerate().skip(gauge) {
                 let d = &delta[6 * k..6 * k + 6];
                 if flat[6 * k..6 * k + 6].iter().any(|v| *v != 0.0) {
@@ -148,7 +159,9 @@ impl TrgsSlam {
             let b = &mut self.biases;
             let mut values = [b.gyro_rad_s.x, b.gyro_rad_s.y, b.gyro_rad_s.z, b.accel_m_s2.x, b.accel_m_s2.y, b.accel_m_s2.z];
             let grads6 = [g.gyro_bias.x, g.gyro_bias.y, g.gyro_bias.z, g.accel_bias.x, g.accel_bias.y, g.accel_bias.z];
-            self.bias_adam.step(&mut values, &grads6, &[self.config.mapping.bias_lr; 6]);
+            if grads6.iter().all(|v| v.is_finite()) {
+                self.bias_adam.step(&mut values, &grads6, &[self.config.mapping.bias_lr; 6]);
+            }
             b.gyro_rad_s = Vector3::new(values[0], values[1], values[2]);
             b.accel_m_s2 = Vector3::new(values[3], values[4], values[5]);
         }
@@ -214,4 +227,10 @@ impl TrgsSlam {
             accel_weight: if self.imu_initialised { accel_weight * factor } else { 0.0 },
         })
     }
+}
+
+/// Whether every parameter of a map (or of its gradients) is finite.
+fn map_is_finite(map: &crate::GaussianMap<f32>) -> bool {
+    map.means.iter().flatten().chain(map.log_scales.iter().flatten()).chain(map.rotations.iter().flatten()).all(|v| v.is_finite())
+        && map.opacity_logits.iter().chain(&map.intensities).all(|v| v.is_finite())
 }

@@ -121,6 +121,8 @@ pub struct TrgsSlam {
     estimates: ImuEstimates,
     relocalising: bool,
     mapping_steps: usize,
+    /// Mapping steps (or their trajectory part) skipped for a non-finite loss or gradient.
+    nonfinite_mapping_steps: usize,
     refinements: Vec<RefineReport>,
     view_diversity: ViewDiversityParams,
     tracked: Vec<StampedPose>,
@@ -200,6 +202,7 @@ impl TrgsSlam {
             estimates: ImuEstimates { total_scale: 1.0, ..Default::default() },
             relocalising: false,
             mapping_steps: 0,
+            nonfinite_mapping_steps: 0,
             refinements: Vec::new(),
             view_diversity: ViewDiversityParams { log_condition_threshold: 8.0, reset_opacity: 0.5 * config.mapping.prune_opacity },
             tracked: Vec::new(),
@@ -656,6 +659,7 @@ impl TrgsSlam {
             total_s,
             fps: self.logs.len() as f64 / total_s.max(1e-9),
             peak_memory_mib: crate::system::peak_memory_mib(),
+            nonfinite_mapping_steps: self.nonfinite_mapping_steps,
         };
         let tracked = self
             .tracked

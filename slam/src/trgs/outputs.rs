@@ -100,6 +100,9 @@ pub struct TrgsTiming {
     pub fps: f64,
     /// Peak resident memory, MiB.
     pub peak_memory_mib: f64,
+    /// Mapping steps whose loss or gradients were not finite, skipped (their trajectory part
+    /// alone where only the control points' gradients were).
+    pub nonfinite_mapping_steps: usize,
 }
 
 /// Everything a run returns.
