@@ -54,6 +54,11 @@ pub fn raster_poses(spline: &UniformPoseSpline, schedule: &RasterSchedule, first
 }
 
 impl RasterPoses {
+    /// The spline's state and Jacobians at each raster's time.
+    pub fn evaluations(&self) -> &[SplineEvaluation] {
+        &self.evaluations
+    }
+
     /// Adds the control-point gradients of the raster pose gradients `pose_grads` (one per
     /// raster, as `MicrobolometerGradients::poses`) into `out`.
     pub fn accumulate_control_point_gradients(&self, pose_grads: &[[f64; 6]], out: &mut ControlPointGradients) -> Result<()> {

@@ -519,6 +519,11 @@ impl TrgsSlam {
     }
 }
 
+/// A finite pose (the outputs leave out the others).
+fn pose_is_finite(p: &StampedPose) -> bool {
+    p.pose.translation.vector.iter().chain(p.pose.rotation.coords.iter()).all(|v| v.is_finite())
+}
+
 /// Every control point finite.
 fn spline_is_finite(spline: &UniformPoseSpline) -> bool {
     spline.control_points().iter().all(|c| c.position_m.iter().all(|v| v.is_finite()) && c.rotation.matrix().iter().all(|v| v.is_finite()))
@@ -633,7 +638,7 @@ impl TrgsSlam {
             .frame_times
             .iter()
             .filter_map(|&(_, t, _)| spline.pose(t).ok().map(|pose| StampedPose { timestamp_ns: t, pose }))
-            .filter(|p| p.pose.translation.vector.iter().chain(p.pose.rotation.coords.iter()).all(|v| v.is_finite()))
+            .filter(pose_is_finite)
             .collect();
         let keyframes = self
             .keyframes
@@ -661,12 +666,7 @@ impl TrgsSlam {
             peak_memory_mib: crate::system::peak_memory_mib(),
             nonfinite_mapping_steps: self.nonfinite_mapping_steps,
         };
-        let tracked = self
-            .tracked
-            .iter()
-            .filter(|p| p.pose.translation.vector.iter().chain(p.pose.rotation.coords.iter()).all(|v| v.is_finite()))
-            .copied()
-            .collect();
+        let tracked = self.tracked.iter().copied().filter(pose_is_finite).collect();
         let mut imu = self.estimates.clone();
         imu.gyro_bias_rad_s = self.biases.gyro_rad_s.into();
         imu.accel_bias_m_s2 = self.biases.accel_m_s2.into();

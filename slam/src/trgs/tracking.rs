@@ -102,15 +102,9 @@ struct RasterFreedom {
 
 /// The rasters' [`RasterFreedom`] under a correction of the control points from `first_free` on.
 fn raster_freedom(spline: &UniformPoseSpline, input: &TrackingInput, first_free: usize) -> crate::Result<Vec<RasterFreedom>> {
-    let evaluations: Vec<_> = input
-        .weights
-        .schedule
-        .offsets_s
-        .iter()
-        .map(|&offset_s| spline.evaluate_with_jacobians(input.first_row_ns, offset_s))
-        .collect::<std::result::Result<_, _>>()
-        .map_err(invalid)?;
-    Ok(evaluations
+    let poses = raster_poses(spline, &input.weights.schedule, input.first_row_ns).map_err(invalid)?;
+    Ok(poses
+        .evaluations()
         .iter()
         .map(|e| {
             let j = &e.jacobians;
