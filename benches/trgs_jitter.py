@@ -7,7 +7,7 @@ figures of BENCHMARKS.md, "TRGS-SLAM: trajectory jitter and the IMU initialisati
 Prints, for the first N poses: the RMS of the second difference of the Sim(3)-aligned positions
 per camera axis (x right, y down, z forward) against the ground truth's (per-frame jitter), the
 Sim(3) ATE at the keyframes and elsewhere, and the Sim(3) scale and ATE of the first 60, 90,
-150, … poses (scale drift). Needs numpy and scipy (the test venv has both)."""
+150, … poses (scale drift), and the local Sim(3) scale of 1 s windows (`--window` poses). Needs numpy and scipy (the test venv has both)."""
 import argparse
 
 import numpy as np
@@ -33,6 +33,7 @@ def main():
     ap.add_argument("sequence")
     ap.add_argument("--frames", type=int, default=0)
     ap.add_argument("--file", default="trajectory.tum")
+    ap.add_argument("--window", type=int, default=30, help="poses per local-scale window")
     a = ap.parse_args()
     est = np.loadtxt(f"{a.out}/{a.file}", comments="#")
     gt = np.loadtxt(f"{a.sequence}/groundtruth/cam0.tum", comments="#")
@@ -64,6 +65,15 @@ def main():
             e = np.linalg.norm(sm * (rm @ x[:m].T).T + tm - y[:m], axis=1)
             drift.append(f"{m}: scale {sm:.2f}, ATE {np.sqrt((e**2).mean())*100:.1f} cm")
     print("first N poses:", " | ".join(drift))
+    # Local scale: Sim(3) over 1 s windows (30 poses at 30 Hz) every half window. A monocular
+    # trajectory whose shape is right but whose scale drifts shows a smooth trend here; swings
+    # by a factor of 2 within a few windows mean the local shape itself is wrong.
+    local = []
+    for start in range(0, n - a.window + 1, a.window // 2):
+        sl = slice(start, start + a.window)
+        sw, _, _ = umeyama(x[sl], y[sl])
+        local.append(f"{est[start, 0]:.1f} s: {sw:.2f}")
+    print(f"local scale ({a.window}-pose windows):", ", ".join(local))
 
 
 if __name__ == "__main__":

@@ -153,6 +153,13 @@ pub struct TrackingParams {
     /// tracked frame's pose by more than this share of it (1: every point that shapes the new
     /// frame moves, as in the official code).
     pub previous_pose_leak: f64,
+    /// Weight λ of the motion prior ([`super::motion_prior`]) in the units of the mean
+    /// photometric cost (0: off, the official behaviour).
+    pub prior_weight: f64,
+    /// σ_R of the prior: rotation of the frame against the gyroscope-integrated prediction, rad.
+    pub prior_rotation_rad: f64,
+    /// σ_p of the prior: position against the prediction, as a share of the median depth.
+    pub prior_position_depth: f64,
 }
 
 impl Default for TrackingParams {
@@ -166,6 +173,9 @@ impl Default for TrackingParams {
             lost_residual: 0.15,
             damping: 1e-3,
             previous_pose_leak: 1.0,
+            prior_weight: 0.0,
+            prior_rotation_rad: 1e-3,
+            prior_position_depth: 2e-3,
         }
     }
 }
@@ -465,6 +475,9 @@ impl TrgsConfig {
         check(r.tau_s.is_none_or(|v| v > 0.0 && v.is_finite()), "renderer.tau_s", "must be > 0")?;
         check(r.fpn_knot_s > 0.0 && r.intensity_knot_s > 0.0, "renderer.fpn_knot_s", "knot intervals must be > 0")?;
         check(t.max_iterations >= 1, "tracking.max_iterations", "must be >= 1")?;
+        check(t.prior_weight >= 0.0 && t.prior_weight.is_finite(), "tracking.prior_weight", "must be >= 0")?;
+        check(t.prior_rotation_rad > 0.0 && t.prior_rotation_rad.is_finite(), "tracking.prior_rotation_rad", "must be > 0")?;
+        check(t.prior_position_depth > 0.0 && t.prior_position_depth.is_finite(), "tracking.prior_position_depth", "must be > 0")?;
         check(t.huber > 0.0 && t.lost_residual > 0.0, "tracking.huber", "huber and lost_residual must be > 0")?;
         check(t.damping >= 0.0, "tracking.damping", "must be >= 0")?;
         check(0.0 <= k.translation_min && k.translation_min <= k.translation_max, "keyframes.translation_min", "need 0 <= min <= max")?;

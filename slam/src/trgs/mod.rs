@@ -34,6 +34,7 @@ pub mod imu_terms;
 pub mod input;
 pub mod map;
 mod mapping;
+pub mod motion_prior;
 pub mod outputs;
 pub mod prediction;
 mod refine;
@@ -120,6 +121,11 @@ pub struct TrgsSlam {
     last_imu_update_ns: i64,
     estimates: ImuEstimates,
     relocalising: bool,
+    /// Median rendered depth of the last tracked frame that was not lost (0: none yet).
+    median_depth: f64,
+    /// The motion model's pose at the frame being tracked (None: no prediction, or after a
+    /// lost frame).
+    predicted_pose: Option<isotherm_sequence::Pose>,
     mapping_steps: usize,
     /// Mapping steps (or their trajectory part) skipped for a non-finite loss or gradient.
     nonfinite_mapping_steps: usize,
@@ -201,6 +207,8 @@ impl TrgsSlam {
             last_imu_update_ns: 0,
             estimates: ImuEstimates { total_scale: 1.0, ..Default::default() },
             relocalising: false,
+            median_depth: 0.0,
+            predicted_pose: None,
             mapping_steps: 0,
             nonfinite_mapping_steps: 0,
             refinements: Vec::new(),
@@ -294,60 +302,6 @@ impl TrgsSlam {
         Ok(KeyframeView { ids: self.map.ids_of(&r.state.visible), opacity: r.opacity.clone(), median_depth })
     }
 
-    /// Extends the spline to cover the frame's rasters.
-    fn extend(&mut self, first_row_ns: i64, timestamp_ns: i64) -> Result<()> {
-        let end = first_row_ns + isotherm_sequence::seconds_to_ns(self.weights().schedule.readout_duration_s) + self.knot_ns();
-        let predicting = self.keyframes.len() >= self.config.warmup.predict_poses && self.tracked.len() >= 2;
-        let step_ns = (self.knot_ns() / 4).max(1);
-        let spline = self.spline.as_mut().ok_or_else(|| SlamError::Invalid("no trajectory yet".into()))?;
-        if !predicting {
-            spline.extend_to(end).map_err(invalid)?;
-            return Ok(());
-        }
-        let (mut before, mut from) = (self.tracked[self.tracked.len() - 2], self.tracked[self.tracked.len() - 1]);
-        // Predict from the spline as it is now, not from the poses as they were tracked: mapping
-        // has moved the control points since. Measured: predicting from the stale tracked poses
-        // put a kink between the mapped and the new control points inside the next frame's
-        // exposure, and with blur and rolling shutter modelled tracking was lost within 0.6 s.
-        if let (Ok(b), Ok(f)) = (spline.pose(before.timestamp_ns), spline.pose(from.timestamp_ns)) {
-            (before.pose, from.pose) = (b, f);
-        }
-        if self.logs.last().is_some_and(|l| l.lost) {
-            // After a lost frame the velocity of the last two poses is not trusted: hold the
-            // position (the rotation still follows the gyroscope). Measured on the dropped-frames
-            // walk: extrapolating lost poses at constant velocity ran off to 1e25 m.
-            before = from;
-        }
-        let use_gyro = self.noise.is_some() && (self.imu_initialised || self.config.ablation.gyro_before_init);
-        let input = prediction::PredictionInput {
-            samples: &self.imu,
-            use_gyro,
-            gravity_m_s2: self.imu_initialised.then(|| self.imu_state.gravity.gravity_m_s2()),
-            biases: self.biases,
-            extrinsics: &self.extrinsics,
-        };
-        // Predict two knots past the needed end, so that every new control point is pinned by
-        // predictions (the last one of a spline ending at `end` would carry only B = 1/6).
-        let horizon = end.max(timestamp_ns) + 2 * spline.knot_interval_ns();
-        let predictions = prediction::predict(spline, &before, &from, horizon, step_ns, &input);
-        // Control point k sits at the prediction of its time t₀ + (k − 1)·knot (as the initial
-        // guess of `trajectory::fit_spline`), for every point that no tracked frame shapes: the
-        // new ones and the earlier predictions past the last tracked frame's segment. A
-        // least-squares fit of only these points to predictions that the fixed points already
-        // shape was measured to diverge (it pulls the last point, weighted 1/6, far off to
-        // absorb the mismatch), so the points are placed.
-        let old = spline.control_points().len();
-        let unshaped = spline.evaluate_with_jacobians(from.timestamp_ns, 0.0).map_or(old, |e| e.jacobians.first_control_point + 4);
-        spline.extend_to(horizon - spline.knot_interval_ns()).map_err(invalid)?;
-        let (start, knot) = (spline.start_ns(), spline.knot_interval_ns());
-        for (k, cp) in spline.control_points_mut().iter_mut().enumerate().skip(unshaped.min(old)) {
-            let t = start + (k as i64 - 1) * knot;
-            let nearest = predictions.partition_point(|p| p.timestamp_ns < t).min(predictions.len() - 1);
-            *cp = crate::trajectory::ControlPoint::from_pose(&predictions[nearest].pose);
-        }
-        Ok(())
-    }
-
     fn track_frame(&mut self, frame: &Frame, observed: &[f32]) -> Result<TrgsFrameLog> {
         let start = Instant::now();
         let record = frame.record;
@@ -378,6 +332,7 @@ impl TrgsSlam {
             observed,
             first_row_ns: record.first_row_ns,
             imu,
+            prior: self.motion_prior(record.timestamp_ns),
         };
         let predicted = spline.clone();
         let mut spline = spline.clone();
@@ -405,9 +360,12 @@ impl TrgsSlam {
     }
 
     /// The keyframe rule; returns the visible ids, opacity and median depth when it fires.
-    fn keyframe_decision(&self, first_row_ns: i64, timestamp_ns: i64) -> Result<Option<KeyframeView>> {
+    fn keyframe_decision(&mut self, first_row_ns: i64, timestamp_ns: i64) -> Result<Option<KeyframeView>> {
         let view = self.sharp_render(first_row_ns)?;
         let median_depth = view.median_depth;
+        if median_depth > 0.0 {
+            self.median_depth = median_depth;
+        }
         let (Some(spline), Some(last)) = (&self.spline, self.keyframes.last()) else { return Ok(None) };
         if !(median_depth > 0.0) {
             return Ok(None);

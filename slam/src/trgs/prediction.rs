@@ -1,6 +1,7 @@
 //! Pose prediction for the spline's extension (TRGS-SLAM §3): the new control points are
-//! fitted to predicted poses from the last tracked frame to the end of the new frame's
-//! readout window.
+//! placed at predicted poses from the last tracked frame to the end of the new frame's
+//! readout window (`TrgsSlam::extend`), and the prediction at the frame's time is the mean
+//! of the optional tracking prior (`TrgsSlam::motion_prior`, [`super::motion_prior`]).
 //!
 //! - Rotation: the gyroscope integrated (ω_c = R_ci·(ω_imu − b_g), R ← R·Exp(ω_c·Δt) per
 //!   sample interval) when there are samples and the gyroscope is in use; else the constant
@@ -9,7 +10,10 @@
 //!   integrated (a_w = R_wc·R_ci·(a_imu − b_a) + g, lever arm neglected); before it, or with
 //!   no samples, constant velocity of the last two tracked frames.
 
+use super::motion_prior::MotionPrior;
+use super::tracking::invalid;
 use crate::trajectory::{so3, ImuBiases, ImuExtrinsics, UniformPoseSpline};
+use crate::{Result, SlamError};
 use isotherm_sequence::{ImuSample, Pose, StampedPose};
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 
@@ -87,6 +91,85 @@ pub fn predict(
         });
     }
     out
+}
+
+/// The spline's extension and the prior of the frame being tracked.
+impl super::TrgsSlam {
+    /// Extends the spline to cover the frame's rasters.
+    pub(super) fn extend(&mut self, first_row_ns: i64, timestamp_ns: i64) -> Result<()> {
+        let end = first_row_ns + isotherm_sequence::seconds_to_ns(self.weights().schedule.readout_duration_s) + self.knot_ns();
+        let predicting = self.keyframes.len() >= self.config.warmup.predict_poses && self.tracked.len() >= 2;
+        let step_ns = (self.knot_ns() / 4).max(1);
+        self.predicted_pose = None;
+        let spline = self.spline.as_mut().ok_or_else(|| SlamError::Invalid("no trajectory yet".into()))?;
+        if !predicting {
+            spline.extend_to(end).map_err(invalid)?;
+            return Ok(());
+        }
+        let (mut before, mut from) = (self.tracked[self.tracked.len() - 2], self.tracked[self.tracked.len() - 1]);
+        // Predict from the spline as it is now, not from the poses as they were tracked: mapping
+        // has moved the control points since. Measured: predicting from the stale tracked poses
+        // put a kink between the mapped and the new control points inside the next frame's
+        // exposure, and with blur and rolling shutter modelled tracking was lost within 0.6 s.
+        if let (Ok(b), Ok(f)) = (spline.pose(before.timestamp_ns), spline.pose(from.timestamp_ns)) {
+            (before.pose, from.pose) = (b, f);
+        }
+        let after_lost = self.logs.last().is_some_and(|l| l.lost);
+        if after_lost {
+            // After a lost frame the velocity of the last two poses is not trusted: hold the
+            // position (the rotation still follows the gyroscope). Measured on the dropped-frames
+            // walk: extrapolating lost poses at constant velocity ran off to 1e25 m.
+            before = from;
+        }
+        let use_gyro = self.noise.is_some() && (self.imu_initialised || self.config.ablation.gyro_before_init);
+        let input = PredictionInput {
+            samples: &self.imu,
+            use_gyro,
+            gravity_m_s2: self.imu_initialised.then(|| self.imu_state.gravity.gravity_m_s2()),
+            biases: self.biases,
+            extrinsics: &self.extrinsics,
+        };
+        // Predict two knots past the needed end, so that every new control point is pinned by
+        // predictions (the last one of a spline ending at `end` would carry only B = 1/6).
+        let horizon = end.max(timestamp_ns) + 2 * spline.knot_interval_ns();
+        let predictions = predict(spline, &before, &from, horizon, step_ns, &input);
+        // The motion model's own pose at the frame's time (the prior's mean): not the extended
+        // spline's, which inherits the control points the last tracking placed past its frame.
+        self.predicted_pose = predict(spline, &before, &from, timestamp_ns, step_ns, &input).last().map(|p| p.pose).filter(|_| !after_lost);
+        // Control point k sits at the prediction of its time t₀ + (k − 1)·knot (as the initial
+        // guess of `trajectory::fit_spline`), for every point that no tracked frame shapes: the
+        // new ones and the earlier predictions past the last tracked frame's segment. A
+        // least-squares fit of only these points to predictions that the fixed points already
+        // shape was measured to diverge (it pulls the last point, weighted 1/6, far off to
+        // absorb the mismatch), so the points are placed.
+        let old = spline.control_points().len();
+        let unshaped = spline.evaluate_with_jacobians(from.timestamp_ns, 0.0).map_or(old, |e| e.jacobians.first_control_point + 4);
+        spline.extend_to(horizon - spline.knot_interval_ns()).map_err(invalid)?;
+        let (start, knot) = (spline.start_ns(), spline.knot_interval_ns());
+        for (k, cp) in spline.control_points_mut().iter_mut().enumerate().skip(unshaped.min(old)) {
+            let t = start + (k as i64 - 1) * knot;
+            let nearest = predictions.partition_point(|p| p.timestamp_ns < t).min(predictions.len() - 1);
+            *cp = crate::trajectory::ControlPoint::from_pose(&predictions[nearest].pose);
+        }
+        Ok(())
+    }
+
+    /// The motion prior on the frame's pose at `timestamp_ns` around the motion model's
+    /// prediction: off before predictions start, after a lost frame (its position is held, not
+    /// predicted) and while relocalising (the pose must be free to jump back).
+    pub(super) fn motion_prior(&self, timestamp_ns: i64) -> Option<MotionPrior> {
+        let t = &self.config.tracking;
+        if !(t.prior_weight > 0.0 && self.median_depth > 0.0) || self.relocalising {
+            return None;
+        }
+        Some(MotionPrior {
+            timestamp_ns,
+            predicted_world_from_camera: self.predicted_pose?,
+            rotation_sigma_rad: t.prior_rotation_rad,
+            position_sigma: t.prior_position_depth * self.median_depth,
+            weight: t.prior_weight,
+        })
+    }
 }
 
 #[cfg(test)]

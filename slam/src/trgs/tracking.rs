@@ -8,7 +8,8 @@
 //! rotation of every time whose control points are all free by Exp(ε) and adds δ to its
 //! position exactly (Σ B̃ = 1 and Exp(Dᵀω) = Dᵀ·Exp(ω)·D), so the frame's pose moves rigidly
 //! while the motion inside the frame (blur, rolling shutter) keeps its prediction.
-//! Levenberg–Marquardt on ½·mean_p ρ_Huber(n̂_p − y_p) + ½·ℓ_IMU, with the photometric
+//! Levenberg–Marquardt on ½·mean_p ρ_Huber(n̂_p − y_p) + ½·ℓ_IMU + ℓ_prior
+//! ([`super::motion_prior`]), with the photometric
 //! Jacobian of the direct methods: each sharp raster's pixel q with rendered depth z moves by
 //! `∂q/∂ξ = ∂π/∂X·[I | −[X]×]` under camera_from_world ← exp(ξ)·camera_from_world, so
 //! ∂R_l(q)/∂ξ = −∇R_l(q)·∂q/∂ξ (central differences for ∇R_l, pixels with rendered opacity
@@ -25,6 +26,7 @@
 
 use super::config::TrackingParams;
 use super::imu_terms::ImuContext;
+use super::motion_prior::MotionPrior;
 use crate::microbolometer::render::combine;
 use crate::microbolometer::{raster_poses, render, FrameInput, MicrobolometerRender, PixelWeights, SensorOffsets};
 use crate::raster::camera::Intrinsics;
@@ -53,6 +55,8 @@ pub struct TrackingInput<'a> {
     pub first_row_ns: i64,
     /// IMU terms (None: vision only).
     pub imu: Option<ImuContext<'a>>,
+    /// The motion prior on the frame's pose (None: off).
+    pub prior: Option<MotionPrior>,
 }
 
 /// How tracking went.
@@ -192,10 +196,12 @@ fn photometric_cost(image: &[f32], observed: &[f32], huber: f64) -> (f64, f64) {
     (cost / n, abs / n)
 }
 
-fn imu_cost(spline: &UniformPoseSpline, imu: &Option<ImuContext>) -> f64 {
-    imu.as_ref().map_or(0.0, |c| {
+/// ½·ℓ_IMU + ℓ_prior of the spline.
+fn motion_cost(spline: &UniformPoseSpline, input: &TrackingInput) -> f64 {
+    let imu = input.imu.as_ref().map_or(0.0, |c| {
         0.5 * c.accumulate_gradients(spline, &mut crate::microbolometer::ControlPointGradients::zeros(spline.control_points().len())).loss
-    })
+    });
+    imu + input.prior.as_ref().map_or(0.0, |p| p.cost(spline))
 }
 
 fn apply(spline: &mut UniformPoseSpline, first_free: usize, step: &Vector6<f64>) {
@@ -240,6 +246,9 @@ fn normal_equations(
     if let Some(imu) = &input.imu {
         imu.add_rigid_normal_equations(spline, first_free, &mut h, &mut b);
     }
+    if let Some(prior) = &input.prior {
+        prior.add_normal_equations(spline, first_free, &mut h, &mut b);
+    }
     Ok(Some((h, b)))
 }
 
@@ -255,7 +264,7 @@ pub fn track(
     let mut out = render_frame(spline, input)?;
     report.first_render_ms = render_start.elapsed().as_secs_f64() * 1e3;
     let (photo, mut mean_abs) = photometric_cost(&out.image, input.observed, params.huber);
-    let mut cost = photo + imu_cost(spline, &input.imu);
+    let mut cost = photo + motion_cost(spline, input);
     let mut damping = params.damping;
     let mut rejected = 0;
     let mut normal = None;
@@ -276,7 +285,7 @@ pub fn track(
         apply(spline, first_free, &step);
         let new_out = render_frame(spline, input)?;
         let (new_photo, new_abs) = photometric_cost(&new_out.image, input.observed, params.huber);
-        let new_cost = new_photo + imu_cost(spline, &input.imu);
+        let new_cost = new_photo + motion_cost(spline, input);
         if !(new_cost <= cost) {
             // Rejected: undo, damp harder, and retry from the same normal equations.
             *spline = previous;

@@ -2,6 +2,7 @@
 //! render under the rigid control-point correction, and recovery of a perturbed pose.
 
 use super::*;
+use crate::trgs::motion_prior::MotionPrior;
 use crate::microbolometer::{MicrobolometerParams, UndistortionMap};
 use crate::raster::gaussians::{logit, Gaussian};
 use crate::trajectory::ControlPoint;
@@ -72,6 +73,7 @@ fn input<'a>(map: &'a GaussianMap<f32>, w: &'a PixelWeights, observed: &'a [f32]
         observed,
         first_row_ns: FIRST_ROW_NS,
         imu: None,
+        prior: None,
     }
 }
 
@@ -153,4 +155,40 @@ fn tracking_recovers_a_perturbed_pose_sharp_and_with_blur() {
         assert!(position_error < 2e-3 && rotation_error < 1e-3, "L={num_rasters}: {position_error} m, {rotation_error} rad, {report:?}");
         assert!(report.iterations >= 2 && report.mean_abs_residual < 2e-3, "{report:?}");
     }
+}
+
+/// The motion prior enters tracking with its weight: a prior whose mean is 3 cm off the truth
+/// moves the tracked pose along the photometrically weak optical axis in proportion to λ (none
+/// at λ = 0, most of the way at a λ far above the photometric cost), and never off the image's
+/// well-constrained axes by as much.
+#[test]
+fn the_motion_prior_pulls_the_tracked_pose_towards_its_mean_by_its_weight() {
+    let map = scene(true);
+    let w = weights(1);
+    let truth = spline([0.0; 3], 0.0);
+    let observed = render_frame(&truth, &input(&map, &w, &[])).unwrap().image;
+    let t = FIRST_ROW_NS + 7_000_000;
+    let true_pose = truth.pose(t).unwrap();
+    let offset = Vector3::new(0.0, 0.0, 0.03);
+    let mean = Pose::from_parts(Translation3::from(true_pose.translation.vector + true_pose.rotation * offset), true_pose.rotation);
+    let params = TrackingParams { max_iterations: 30, ..Default::default() };
+    let pulled = |weight: f64| {
+        let prior = (weight > 0.0).then_some(MotionPrior {
+            timestamp_ns: t,
+            predicted_world_from_camera: mean,
+            rotation_sigma_rad: 1e-3,
+            position_sigma: 1e-3,
+            weight,
+        });
+        let inp = TrackingInput { prior, ..input(&map, &w, &observed) };
+        let mut estimate = truth.clone();
+        track(&mut estimate, 0, &inp, &params).unwrap();
+        let moved = true_pose.rotation.inverse() * (estimate.pose(t).unwrap().translation.vector - true_pose.translation.vector);
+        moved.z / offset.z
+    };
+    let shares: Vec<f64> = [0.0, 1e-8, 1e-2].iter().map(|&l| pulled(l)).collect();
+    eprintln!("share of the prior's 3 cm offset taken at λ = 0, 1e-8, 1e-2: {shares:.3?}");
+    assert!(shares[0].abs() < 0.02, "no prior: stays at the truth, {shares:?}");
+    assert!(shares[1] > shares[0] + 0.01 && shares[1] < shares[2], "the pull grows with λ: {shares:?}");
+    assert!(shares[2] > 0.8, "a dominant prior takes most of the offset: {shares:?}");
 }
