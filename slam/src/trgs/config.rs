@@ -19,6 +19,7 @@
 //!   (rotation needs neither scale nor gravity); the official code predicts constant velocity
 //!   and lets the gyroscope loss pull the rotation during tracking.
 
+use super::view_diversity::ViewDiversityParams;
 use crate::raster::Backend;
 use crate::{Result, SlamError};
 use serde::{Deserialize, Serialize};
@@ -423,6 +424,8 @@ pub struct TrgsConfig {
     pub imu: ImuParams,
     /// Warm-ups.
     pub warmup: WarmupParams,
+    /// The view-diversity opacity reset.
+    pub view_diversity: ViewDiversityParams,
     /// Ablation switches.
     pub ablation: Ablation,
     /// Offline refinement.
@@ -475,6 +478,9 @@ impl TrgsConfig {
         check(r.tau_s.is_none_or(|v| v > 0.0 && v.is_finite()), "renderer.tau_s", "must be > 0")?;
         check(r.fpn_knot_s > 0.0 && r.intensity_knot_s > 0.0, "renderer.fpn_knot_s", "knot intervals must be > 0")?;
         check(t.max_iterations >= 1, "tracking.max_iterations", "must be >= 1")?;
+        let v = &self.view_diversity;
+        check(v.log_condition_threshold > 0.0, "view_diversity.log_condition_threshold", "must be > 0")?;
+        check(v.reset_opacity > 0.0 && v.reset_opacity < 1.0, "view_diversity.reset_opacity", "must be in (0, 1)")?;
         check(t.prior_weight >= 0.0 && t.prior_weight.is_finite(), "tracking.prior_weight", "must be >= 0")?;
         check(t.prior_rotation_rad > 0.0 && t.prior_rotation_rad.is_finite(), "tracking.prior_rotation_rad", "must be > 0")?;
         check(t.prior_position_depth > 0.0 && t.prior_position_depth.is_finite(), "tracking.prior_position_depth", "must be > 0")?;

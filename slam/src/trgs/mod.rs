@@ -212,7 +212,7 @@ impl TrgsSlam {
             mapping_steps: 0,
             nonfinite_mapping_steps: 0,
             refinements: Vec::new(),
-            view_diversity: ViewDiversityParams { log_condition_threshold: 8.0, reset_opacity: 0.5 * config.mapping.prune_opacity },
+            view_diversity: config.view_diversity,
             tracked: Vec::new(),
             frame_times: Vec::new(),
             logs: Vec::new(),

@@ -2,10 +2,10 @@
 //! render under the rigid control-point correction, and recovery of a perturbed pose.
 
 use super::*;
-use crate::trgs::motion_prior::MotionPrior;
 use crate::microbolometer::{MicrobolometerParams, UndistortionMap};
 use crate::raster::gaussians::{logit, Gaussian};
 use crate::trajectory::ControlPoint;
+use crate::trgs::motion_prior::MotionPrior;
 use isotherm_sequence::Pose;
 use nalgebra::{Translation3, UnitQuaternion};
 

@@ -11,25 +11,49 @@
 //! opacity, 0.005) and its optimiser moments cleared by the caller; then every V_g is zeroed.
 //! TRGS applies it only after a warm-up of 40 keyframes.
 //!
+//! # The parallax criterion (an option, not the paper's)
+//! A camera walking along a line sees every Gaussian from a planar fan of directions: V_g has
+//! rank 2 and κ = ∞ however wide the fan, so the paper's criterion resets nearly the whole map
+//! on a straight walk (measured: 17k → 1.3–7k Gaussians, tracking lost; BENCHMARKS.md). Yet
+//! rays in one plane triangulate a point fully (each ray fixes the two coordinates across
+//! it). What a point's position needs is parallax, the spread of directions in any one plane:
+//! λ_max/λ_mid of V_g (≈ 1/σ² for an angular spread σ in the widest plane). With
+//! `criterion = "parallax"` the threshold applies to ln(λ_max/λ_mid) instead; a narrow cone
+//! (or a single direction) is still reset.
+//!
 //! Invariants: one matrix per Gaussian, kept in step with the map (`push`, `retain`); the
 //! selection depends only on the accumulated directions, never on thread timing.
 
 use crate::raster::gaussians::{logit, GaussianMap};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-/// The reset's settings (TRGS defaults).
+/// Which spread of the viewing directions decides the reset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DiversityCriterion {
+    /// ln(λ_max/λ_min), the paper's condition number.
+    #[default]
+    Condition,
+    /// ln(λ_max/λ_mid): the parallax in the widest plane of directions (see the module doc).
+    Parallax,
+}
+
+/// The reset's settings (TRGS defaults; `[view_diversity]` in the TRGS configuration).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ViewDiversityParams {
     /// ln κ above which a Gaussian is reset (`condition_num_thresh`).
     pub log_condition_threshold: f64,
-    /// The opacity a reset Gaussian is clamped to at most (half of the pruning opacity 0.01).
+    /// The opacity a reset Gaussian is clamped to at most (TRGS: half of the pruning opacity
+    /// 0.01; it does not follow a changed `mapping.prune_opacity`).
     pub reset_opacity: f64,
+    /// The eigenvalue ratio the threshold applies to.
+    pub criterion: DiversityCriterion,
 }
 
 impl Default for ViewDiversityParams {
     fn default() -> Self {
-        Self { log_condition_threshold: 8.0, reset_opacity: 0.005 }
+        Self { log_condition_threshold: 8.0, reset_opacity: 0.005, criterion: DiversityCriterion::Condition }
     }
 }
 
@@ -87,12 +111,21 @@ impl ViewDiversity {
 
     /// ln κ(V_i): +∞ where V_i is rank-deficient (one direction, or none).
     pub fn log_condition(&self, i: usize) -> f64 {
-        self.second_moments.get(i).map_or(f64::INFINITY, log_condition)
+        self.second_moments.get(i).map_or(f64::INFINITY, |v| log_ratio(v, 0))
     }
 
-    /// The Gaussians whose ln κ exceeds the threshold, in index order.
+    /// ln(λ_max/λ_mid) of V_i: +∞ where V_i has rank 1 or 0.
+    pub fn log_parallax(&self, i: usize) -> f64 {
+        self.second_moments.get(i).map_or(f64::INFINITY, |v| log_ratio(v, 1))
+    }
+
+    /// The Gaussians whose ln ratio (of `params.criterion`) exceeds the threshold, in index order.
     pub fn select(&self, params: &ViewDiversityParams) -> Vec<usize> {
-        (0..self.len()).filter(|&i| self.log_condition(i) > params.log_condition_threshold).collect()
+        let ratio = |i| match params.criterion {
+            DiversityCriterion::Condition => self.log_condition(i),
+            DiversityCriterion::Parallax => self.log_parallax(i),
+        };
+        (0..self.len()).filter(|&i| ratio(i) > params.log_condition_threshold).collect()
     }
 
     /// Resets the selected Gaussians' opacity (clamped to at most `reset_opacity`), zeroes
@@ -110,11 +143,13 @@ impl ViewDiversity {
     }
 }
 
-/// ln(λ_max/λ_min) of a symmetric positive semi-definite matrix; +∞ when λ_min is not
-/// positive (to within rounding of λ_max).
-fn log_condition(v: &Matrix3<f64>) -> f64 {
-    let eigen = SymmetricEigen::new(*v).eigenvalues;
-    let (lo, hi) = eigen.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &e| (a.min(e), b.max(e)));
+/// ln(λ_max/λ_k) of a symmetric positive semi-definite matrix, λ_k its k-th smallest
+/// eigenvalue (0: λ_min, the condition number; 1: λ_mid); +∞ when λ_k is not positive (to
+/// within rounding of λ_max).
+fn log_ratio(v: &Matrix3<f64>, k: usize) -> f64 {
+    let mut eigen: Vec<f64> = SymmetricEigen::new(*v).eigenvalues.iter().copied().collect();
+    eigen.sort_unstable_by(f64::total_cmp);
+    let (lo, hi) = (eigen[k], eigen[2]);
     if !(hi > 0.0) || !(lo > hi * f64::EPSILON * 8.0) {
         return f64::INFINITY;
     }
@@ -201,6 +236,35 @@ mod tests {
         let kept = low.opacity_logits[0];
         ViewDiversity::new(1).reset(&mut low, &params);
         assert_eq!(low.opacity_logits[0], kept);
+    }
+
+    /// Camera centres on a line (a straight walk) give a planar fan: the paper's criterion
+    /// resets the Gaussian however wide the fan, the parallax criterion only when the fan is
+    /// narrow; a single direction is reset by both.
+    #[test]
+    fn the_parallax_criterion_keeps_a_planar_fan_and_resets_a_narrow_one() {
+        let m = map(&[[0.0, 0.0, 4.0]]);
+        let fan = |baseline_m: f64| {
+            let mut v = ViewDiversity::new(1);
+            for k in 0..11 {
+                v.accumulate(&m, &Vector3::new(baseline_m * (k as f64 / 10.0 - 0.5), 0.0, 0.0), &[0]);
+            }
+            v
+        };
+        let parallax = ViewDiversityParams { criterion: DiversityCriterion::Parallax, ..Default::default() };
+        let wide = fan(1.0);
+        // Directions spread over ±0.125 rad in the x–z plane: λ_mid/λ_max ≈ mean of tan², ≈ 0.0055.
+        assert_eq!(wide.log_condition(0), f64::INFINITY, "a planar fan is rank 2");
+        assert!((wide.log_parallax(0) - 5.2).abs() < 0.2, "ln(λ_max/λ_mid) = {}", wide.log_parallax(0));
+        assert_eq!(wide.select(&ViewDiversityParams::default()), vec![0], "the paper's criterion resets it");
+        assert!(wide.select(&parallax).is_empty(), "the parallax criterion keeps it");
+        let narrow = fan(0.02);
+        assert!(narrow.log_parallax(0) > 12.0, "2 cm of baseline at 4 m: {}", narrow.log_parallax(0));
+        assert_eq!(narrow.select(&parallax), vec![0]);
+        let mut single = ViewDiversity::new(1);
+        single.accumulate(&m, &Vector3::zeros(), &[0]);
+        assert_eq!(single.log_parallax(0), f64::INFINITY);
+        assert_eq!(single.select(&parallax), vec![0]);
     }
 
     #[test]
