@@ -93,9 +93,15 @@ pub fn left_jacobian_inverse(phi: &Vector3<f64>) -> Matrix3<f64> {
     right_jacobian_inverse(&-phi)
 }
 
-/// Re-orthonormalises a rotation matrix that accumulated rounding (through the quaternion).
+/// Re-orthonormalises a rotation matrix that accumulated rounding, through the quaternion.
+/// `UnitQuaternion::from_rotation_matrix` neither removes a scale nor normalises (a matrix
+/// scaled by s gives a quaternion of norm ≈ √s, whose matrix is scaled by s again), so the
+/// matrix is first divided by its RMS singular value (‖M‖_F/√3) and the quaternion then
+/// normalised; a non-finite or zero matrix comes back non-finite, for the callers' guards.
 pub fn renormalize(rotation: &Rotation3<f64>) -> Rotation3<f64> {
-    UnitQuaternion::from_rotation_matrix(rotation).to_rotation_matrix()
+    let m = rotation.matrix();
+    let unscaled = Rotation3::from_matrix_unchecked(m / (m.norm() / 3f64.sqrt()));
+    UnitQuaternion::new_normalize(UnitQuaternion::from_rotation_matrix(&unscaled).into_inner()).to_rotation_matrix()
 }
 
 #[cfg(test)]
@@ -158,5 +164,26 @@ mod tests {
         let (a, b) = (Vector3::new(0.1, -2.0, 3.0), Vector3::new(-1.0, 0.5, 0.25));
         assert!((hat(&a) * b - a.cross(&b)).norm() < 1e-15);
         assert_eq!(vee(&hat(&a)), a);
+    }
+
+    /// A matrix that is off SO(3) (scaled, sheared: what accumulated rounding or a corrupted
+    /// update leaves) comes back orthonormal with det 1, and repeated re-orthonormalisation is
+    /// a fixed point, never a growth. The walk of BENCHMARKS.md had quaternions of norm 1e72
+    /// in `tracked.tum` after its loss.
+    #[test]
+    fn renormalize_returns_a_proper_rotation_from_a_matrix_off_so3() {
+        let r = exp(&Vector3::new(0.4, -1.1, 0.7));
+        let shear = Matrix3::new(1.0, 0.02, 0.0, 0.0, 1.0, -0.01, 0.03, 0.0, 1.0);
+        for m in [r.matrix() * 1.5, r.matrix() * shear, r.matrix() * 1e30] {
+            let fixed = renormalize(&Rotation3::from_matrix_unchecked(m));
+            let orthonormality = (fixed.matrix().transpose() * fixed.matrix() - Matrix3::identity()).norm();
+            assert!(orthonormality < 1e-12 && (fixed.matrix().determinant() - 1.0).abs() < 1e-12, "{orthonormality}");
+            assert!(log(&(r.inverse() * fixed)).norm() < 0.05, "close to the rotation it came from");
+        }
+        let mut q = Rotation3::from_matrix_unchecked(r.matrix() * 1.000001);
+        for _ in 0..200 {
+            q = renormalize(&q);
+        }
+        assert!((q.matrix().transpose() * q.matrix() - Matrix3::identity()).norm() < 1e-12);
     }
 }
