@@ -161,6 +161,10 @@ pub struct TrackingParams {
     pub prior_rotation_rad: f64,
     /// σ_p of the prior: position against the prediction, as a share of the median depth.
     pub prior_position_depth: f64,
+    /// A frame whose tracked position lies further than this × the median depth from the
+    /// motion model's prediction is lost and keeps the prediction; with it on, constant
+    /// velocity needs two tracked frames after a loss. 0: no gate (the official code has none).
+    pub max_jump_depth: f64,
 }
 
 impl Default for TrackingParams {
@@ -177,6 +181,7 @@ impl Default for TrackingParams {
             prior_weight: 0.0,
             prior_rotation_rad: 1e-3,
             prior_position_depth: 2e-3,
+            max_jump_depth: 0.0,
         }
     }
 }
@@ -478,6 +483,7 @@ impl TrgsConfig {
         check(r.tau_s.is_none_or(|v| v > 0.0 && v.is_finite()), "renderer.tau_s", "must be > 0")?;
         check(r.fpn_knot_s > 0.0 && r.intensity_knot_s > 0.0, "renderer.fpn_knot_s", "knot intervals must be > 0")?;
         check(t.max_iterations >= 1, "tracking.max_iterations", "must be >= 1")?;
+        check(t.max_jump_depth >= 0.0 && t.max_jump_depth.is_finite(), "tracking.max_jump_depth", "must be >= 0")?;
         let v = &self.view_diversity;
         check(v.log_condition_threshold > 0.0, "view_diversity.log_condition_threshold", "must be > 0")?;
         check(v.reset_opacity > 0.0 && v.reset_opacity < 1.0, "view_diversity.reset_opacity", "must be in (0, 1)")?;

@@ -338,7 +338,8 @@ impl TrgsSlam {
         let mut spline = spline.clone();
         let report = tracking::track(&mut spline, first_free, &input, &self.config.tracking)?;
         self.render_ms.push(report.first_render_ms);
-        let lost = !(report.mean_abs_residual <= self.config.tracking.lost_residual) || !spline_is_finite(&spline);
+        let jumped = self.implausible_jump(&spline, record.timestamp_ns);
+        let lost = !(report.mean_abs_residual <= self.config.tracking.lost_residual) || !spline_is_finite(&spline) || jumped;
         // A lost frame keeps the prediction (gyro- or IMU-integrated): its tracked correction
         // is not trusted, and it makes no keyframe (which would write the wrong pose into the map).
         self.spline = Some(if lost { predicted } else { spline });

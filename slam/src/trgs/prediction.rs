@@ -114,7 +114,11 @@ impl super::TrgsSlam {
         if let (Ok(b), Ok(f)) = (spline.pose(before.timestamp_ns), spline.pose(from.timestamp_ns)) {
             (before.pose, from.pose) = (b, f);
         }
-        let after_lost = self.logs.last().is_some_and(|l| l.lost);
+        // With the jump gate on, the velocity also needs the frame before the last tracked:
+        // measured, a frame tracked right after a lost one had its velocity taken against the
+        // held pose, the gate fired on the next, and frames alternated lost / tracked.
+        let recent = if self.config.tracking.max_jump_depth > 0.0 { 2 } else { 1 };
+        let after_lost = self.logs.iter().rev().take(recent).any(|l| l.lost);
         if after_lost {
             // After a lost frame the velocity of the last two poses is not trusted: hold the
             // position (the rotation still follows the gyroscope). Measured on the dropped-frames
@@ -152,6 +156,17 @@ impl super::TrgsSlam {
             *cp = crate::trajectory::ControlPoint::from_pose(&predictions[nearest].pose);
         }
         Ok(())
+    }
+
+    /// Whether tracking moved the frame's position further from the motion model's prediction
+    /// than `tracking.max_jump_depth` × the median depth (false without a prediction, without
+    /// a depth, or with the gate off). Measured on the walks: each loss began with a frame that
+    /// slid 6–30 % of the median depth from its prediction at a low residual, and the next
+    /// prediction extrapolated that slide off the map.
+    pub(super) fn implausible_jump(&self, tracked: &UniformPoseSpline, timestamp_ns: i64) -> bool {
+        let max = self.config.tracking.max_jump_depth;
+        let (Some(predicted), Ok(pose)) = (self.predicted_pose, tracked.pose(timestamp_ns)) else { return false };
+        max > 0.0 && self.median_depth > 0.0 && (pose.translation.vector - predicted.translation.vector).norm() > max * self.median_depth
     }
 
     /// The motion prior on the frame's pose at `timestamp_ns` around the motion model's
