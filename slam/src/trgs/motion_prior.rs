@@ -68,10 +68,7 @@ impl MotionPrior {
     /// points from `first_free` on into `h` and `b` (h·Δ = −b).
     pub fn add_normal_equations(&self, spline: &UniformPoseSpline, first_free: usize, h: &mut Matrix6<f64>, b: &mut Vector6<f64>) {
         let (Some(r), Ok(e)) = (self.residuals(spline), spline.evaluate_with_jacobians(self.timestamp_ns, 0.0)) else { return };
-        let j = &e.jacobians;
-        let free = |k: usize| j.first_control_point + k >= first_free;
-        let a: Matrix3<f64> = (0..j.rotation_wrt_rotation.len()).filter(|&k| free(k)).map(|k| j.rotation_wrt_rotation[k]).sum();
-        let share: f64 = (0..j.position_weights.len()).filter(|&k| free(k)).map(|k| j.position_weights[k]).sum();
+        let (a, share) = super::tracking::free_shares(&e.jacobians, first_free);
         let (wr, wp) = self.inverse_variances();
         let mut hr = h.fixed_view_mut::<3, 3>(0, 0);
         hr += a.transpose() * a * wr;

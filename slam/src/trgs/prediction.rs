@@ -137,9 +137,13 @@ impl super::TrgsSlam {
         // predictions (the last one of a spline ending at `end` would carry only B = 1/6).
         let horizon = end.max(timestamp_ns) + 2 * spline.knot_interval_ns();
         let predictions = predict(spline, &before, &from, horizon, step_ns, &input);
-        // The motion model's own pose at the frame's time (the prior's mean): not the extended
-        // spline's, which inherits the control points the last tracking placed past its frame.
-        self.predicted_pose = predict(spline, &before, &from, timestamp_ns, step_ns, &input).last().map(|p| p.pose).filter(|_| !after_lost);
+        // The motion model's own pose at the frame's time (the prior's mean and the gate's
+        // reference; computed only when one of them is on): not the extended spline's, which
+        // inherits the control points the last tracking placed past its frame.
+        let t = &self.config.tracking;
+        if (t.prior_weight > 0.0 || t.max_jump_depth > 0.0) && !after_lost {
+            self.predicted_pose = predict(spline, &before, &from, timestamp_ns, step_ns, &input).last().map(|p| p.pose);
+        }
         // Control point k sits at the prediction of its time t₀ + (k − 1)·knot (as the initial
         // guess of `trajectory::fit_spline`), for every point that no tracked frame shapes: the
         // new ones and the earlier predictions past the last tracked frame's segment. A

@@ -104,6 +104,16 @@ struct RasterFreedom {
     position_share: f64,
 }
 
+/// (A, b) of a spline time under a correction of the control points from `first_free` on:
+/// A = Σ_free ∂ε_t/∂δ_k (how much of ε reaches the time's rotation), b = Σ_free B_k (of δ).
+pub(crate) fn free_shares(j: &crate::trajectory::SplineJacobians, first_free: usize) -> (Matrix3<f64>, f64) {
+    let free = |k: usize| j.first_control_point + k >= first_free;
+    (
+        (0..j.rotation_wrt_rotation.len()).filter(|&k| free(k)).map(|k| j.rotation_wrt_rotation[k]).sum(),
+        (0..j.position_weights.len()).filter(|&k| free(k)).map(|k| j.position_weights[k]).sum(),
+    )
+}
+
 /// The rasters' [`RasterFreedom`] under a correction of the control points from `first_free` on.
 fn raster_freedom(spline: &UniformPoseSpline, input: &TrackingInput, first_free: usize) -> crate::Result<Vec<RasterFreedom>> {
     let poses = raster_poses(spline, &input.weights.schedule, input.first_row_ns).map_err(invalid)?;
@@ -111,13 +121,8 @@ fn raster_freedom(spline: &UniformPoseSpline, input: &TrackingInput, first_free:
         .evaluations()
         .iter()
         .map(|e| {
-            let j = &e.jacobians;
-            let free = |k: usize| j.first_control_point + k >= first_free;
-            RasterFreedom {
-                rotation: e.sample.world_from_camera.rotation.to_rotation_matrix(),
-                rotation_share: (0..j.rotation_wrt_rotation.len()).filter(|&k| free(k)).map(|k| j.rotation_wrt_rotation[k]).sum(),
-                position_share: (0..j.position_weights.len()).filter(|&k| free(k)).map(|k| j.position_weights[k]).sum(),
-            }
+            let (rotation_share, position_share) = free_shares(&e.jacobians, first_free);
+            RasterFreedom { rotation: e.sample.world_from_camera.rotation.to_rotation_matrix(), rotation_share, position_share }
         })
         .collect())
 }

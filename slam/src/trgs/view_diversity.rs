@@ -147,7 +147,7 @@ impl ViewDiversity {
 /// eigenvalue (0: λ_min, the condition number; 1: λ_mid); +∞ when λ_k is not positive (to
 /// within rounding of λ_max).
 fn log_ratio(v: &Matrix3<f64>, k: usize) -> f64 {
-    let mut eigen: Vec<f64> = SymmetricEigen::new(*v).eigenvalues.iter().copied().collect();
+    let mut eigen: [f64; 3] = SymmetricEigen::new(*v).eigenvalues.into();
     eigen.sort_unstable_by(f64::total_cmp);
     let (lo, hi) = (eigen[k], eigen[2]);
     if !(hi > 0.0) || !(lo > hi * f64::EPSILON * 8.0) {
