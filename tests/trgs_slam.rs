@@ -112,18 +112,45 @@ fn trgs_writes_every_output_tracks_within_the_bound_and_is_deterministic() {
     }
 
     // The first 20 frames with one and with two threads: byte-identical outputs.
-    let short = |threads: &str, name: &str| {
+    let short = |threads: &str, name: &str, extra: &[&str]| {
         let o = dir.path().join(name);
         let mut args = vec!["--threads", threads, "slam", s(&seq), "--system", "trgs", "--out", s(&o), "--set", "max_frames=20"];
         args.extend(BASE);
+        args.extend(extra);
         let (ok, _, err) = isotherm(&args);
         assert!(ok, "{err}");
         o
     };
-    let (a, b) = (short("1", "t1"), short("2", "t2"));
+    let (a, b) = (short("1", "t1", &[]), short("2", "t2", &[]));
     for file in ["trajectory.tum", "tracked.tum", "map.ply", "fpn.exr"] {
         assert_eq!(std::fs::read(a.join(file)).unwrap(), std::fs::read(b.join(file)).unwrap(), "{file} differs between 1 and 2 threads");
     }
+
+    // The jump gate (`tracking.max_jump_depth`). Far above any slide it never fires: the run is
+    // the gate-off run byte for byte (its frames were all tracked, so the gate's stricter
+    // "two tracked frames after a loss" never applies either).
+    let lost_frames = |o: &Path| -> Vec<usize> {
+        let frames = std::fs::read_to_string(o.join("frames.csv")).unwrap();
+        frames.lines().skip(1).enumerate().filter(|(_, l)| l.split(',').nth(6) == Some("1")).map(|(k, _)| k).collect()
+    };
+    assert!(lost_frames(&a).is_empty(), "gate-off run lost {:?}", lost_frames(&a));
+    let wide = short("2", "gate-wide", &["--set", "tracking.max_jump_depth=1000"]);
+    for file in ["trajectory.tum", "tracked.tum", "map.ply"] {
+        assert_eq!(
+            std::fs::read(a.join(file)).unwrap(),
+            std::fs::read(wide.join(file)).unwrap(),
+            "{file}: a gate that never fires changed it"
+        );
+    }
+    // Below any real motion it fires on every frame that has a prediction: such a frame is
+    // lost and keeps the predicted pose, and the next two (no trusted velocity) are tracked,
+    // so losses come every third frame once predictions start, and every frame still has a pose.
+    let tight = short("2", "gate-tight", &["--set", "tracking.max_jump_depth=1e-9"]);
+    let lost = lost_frames(&tight);
+    assert!(lost.len() >= 3, "a 1e-9 gate lost only {lost:?}");
+    assert!(lost.windows(2).all(|w| w[1] - w[0] == 3), "losses not every third frame: {lost:?}");
+    let poses = std::fs::read_to_string(tight.join("trajectory.tum")).unwrap().lines().filter(|l| !l.starts_with('#')).count();
+    assert_eq!(poses, 20);
 }
 
 #[test]
