@@ -2,7 +2,7 @@
 """How much of the IMU's acceleration a SLAM trajectory explains: the test behind "no scale from
 the IMU initialisation" in BENCHMARKS.md (TRGS-SLAM, "the IMU initialisation's regression").
 
-    benches/imu_visual_agreement.py TRAJECTORY.tum SEQUENCE [--until-s 10] [--half-width-s 0.5,0.75,1.0]
+    benches/imu_visual_agreement.py TRAJECTORY.tum SEQUENCE [--until-s 10] [--half-width-s 0.5,0.75,1.0] [--box-s 0.25]
 
 Per hat window of half-width Δ centred on every third pose (as `imu.position_windows` of the
 initialisation): the visual second difference Dv = p(t−Δ) − 2p(t) + p(t+Δ) (the trajectory's
@@ -38,7 +38,7 @@ def sim3_scale(t, p, sequence):
     return np.trace(np.diag(sv) @ d) / (xc**2).sum(1).mean()
 
 
-def windows(t, p, rot, sequence, half_s):
+def windows(t, p, rot, sequence, half_s, box_s=0.0):
     imu = np.loadtxt(f"{sequence}/imu0/data.csv", delimiter=",", comments="#")
     ti, acc = imu[:, 0] * 1e-9, imu[:, 4:7]
     cal = yaml.safe_load(open(f"{sequence}/calibration.yaml"))
@@ -48,15 +48,24 @@ def windows(t, p, rot, sequence, half_s):
     world_from_imu = Slerp(t, rot)(ti).as_matrix() @ camera_from_imu
     force = np.einsum("nij,nj->ni", world_from_imu, acc)
     dt = np.median(np.diff(ti))
-    rows = []
-    for c in range(0, len(t), 3):
-        if t[c] - half_s < t[0] or t[c] + half_s > t[-1]:
-            continue
-        at = lambda x: np.array([np.interp(x, t, p[:, j]) for j in range(3)])
+    at = lambda x: np.array([np.interp(x, t, p[:, j]) for j in range(3)])
+
+    def row(c):
         m = (ti >= t[c] - half_s) & (ti <= t[c] + half_s)
         w = (half_s - abs(ti[m] - t[c])) * dt
-        rows.append((at(t[c] - half_s) - 2 * p[c] + at(t[c] + half_s), (w[:, None] * force[m]).sum(0),
-                     (w[:, None, None] * world_from_imu[m]).sum(0), w.sum()))
+        return (at(t[c] - half_s) - 2 * p[c] + at(t[c] + half_s), (w[:, None] * force[m]).sum(0),
+                (w[:, None, None] * world_from_imu[m]).sum(0), w.sum())
+
+    rows = []
+    for c in range(0, len(t), 3):
+        # --box-s: the mean of the windows centred within ±box_s (the model is linear, so this
+        # is one window whose kernel is the hat convolved with a box: the positions are then
+        # box-averaged, which divides white per-frame jitter by √(poses in the box)).
+        near = [k for k in range(len(t)) if abs(t[k] - t[c]) <= box_s + 1e-9]
+        if t[near[0]] - half_s < t[0] or t[near[-1]] + half_s > t[-1]:
+            continue
+        parts = [row(k) for k in near]
+        rows.append(tuple(sum(x[i] for x in parts) / len(parts) for i in range(4)))
     return rows
 
 
@@ -79,6 +88,7 @@ def main():
     ap.add_argument("sequence")
     ap.add_argument("--until-s", type=float, default=1e9, help="use poses up to this time")
     ap.add_argument("--half-width-s", default="0.5,0.75,1.0")
+    ap.add_argument("--box-s", type=float, default=0.0, help="average the windows centred within ± this (s)")
     ap.add_argument("--scale-gt", type=float, default=0.0, help="instead, the ground truth × this factor")
     a = ap.parse_args()
     if a.scale_gt:
@@ -91,7 +101,7 @@ def main():
     print(f"{len(t)} poses, {t[0]:.2f}–{t[-1]:.2f} s; Sim(3) scale against the ground truth {sim3_scale(t, p, a.sequence):.3f}")
     print("| hat half-width | windows | forward s (the initialisation's) | reverse s | r² |\n|---|---|---|---|---|")
     for half in (float(x) for x in a.half_width_s.split(",")):
-        rows = windows(t, p, rot, a.sequence, half)
+        rows = windows(t, p, rot, a.sequence, half, a.box_s)
         s_f, s_r = fit(rows)
         print(f"| {half:.2f} s | {len(rows)} | {s_f:.3f} | {s_r:.3f} | {s_f / s_r:.3f} |")
 
