@@ -110,6 +110,34 @@ fn counts_recover_temperature_within_50_mk_and_noise_matches_netd() {
     assert!((measured_netd - netd).abs() / netd < 0.05, "measured NETD {measured_netd} K");
 }
 
+/// The residual gain non-uniformity: invisible on a uniform scene at the temperature the
+/// array was corrected at, σ_g of the contrast elsewhere (the old model multiplied the whole
+/// count and showed σ_g·7000 counts on every scene).
+#[test]
+fn gain_non_uniformity_shows_only_in_contrast_to_the_corrected_temperature() {
+    let dir = TempDir::new("gain");
+    let sigma_g = 0.02;
+    let sensor = "[camera.sensor_temperature]\nstart_k = 300.0\nwarmup_k = 0.0\nrandom_walk_k_per_sqrt_s = 0.0\n[depth]";
+    let spatial_std = |temperature_k: f64| {
+        let scenario = uniform_scene(&dir, temperature_k, 0.0, "")
+            .replace("RATE", "30.0")
+            .replace("gain_sigma = 0.0", &format!("gain_sigma = {sigma_g}"))
+            .replace("[depth]", sensor);
+        let seq = run(&dir, &scenario, Some(2));
+        let raw = seq.raw_frame(&seq.frames[1]).unwrap();
+        let values: Vec<f64> = raw.data.iter().map(|&v| f64::from(v)).collect();
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        ((values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64).sqrt(), seq)
+    };
+    let (flat, _) = spatial_std(300.0);
+    assert!(flat < 0.6, "a scene at the corrected temperature shows {flat} counts RMS of gain pattern");
+    let (contrast, seq) = spatial_std(320.0);
+    let band = isotherm_sim::radiometry::BandRadiance::new(&Default::default());
+    let delta_counts = seq.calibration.cam0.thermal.counts_per_radiance * (band.radiance(320.0) - band.radiance(300.0));
+    let expected = sigma_g * delta_counts;
+    assert!((contrast - expected).abs() < 0.1 * expected, "20 K of contrast: {contrast} counts RMS, expected {expected}");
+}
+
 #[test]
 fn rolling_shutter_shears_a_vertical_edge_by_the_predicted_pixels_per_row() {
     let dir = TempDir::new("shear");

@@ -4,8 +4,17 @@
 //! where ΔT_fpa is the focal-plane temperature change since the last shutter correction n,
 //! c are column stripes, s a smooth low-frequency shading (sum of random low-order cosines
 //! plus vignetting), q per-pixel offsets (all unit-RMS, from keyed random streams) and r_n the
-//! small residual pattern left by correction n. A per-pixel gain g(x, y) = 1 + σ_g·N(0, 1)
-//! multiplies the signal. Offsets grow as the sensor drifts and restart from r_n after each NUC.
+//! small residual pattern left by correction n. Offsets grow as the sensor drifts and restart
+//! from r_n after each NUC.
+//!
+//! The residual per-pixel gain g(x, y) = 1 + σ_g·N(0, 1) (what the factory two-point
+//! correction leaves) acts on the signal's departure from the radiance the array saw at the
+//! last correction: counts = G·(L + (g − 1)·(L − L_shutter)) + O. A one-point (shutter)
+//! correction makes a uniform scene at the shutter temperature (the sensor temperature at the
+//! correction; correction 0 is at power-on) read flat; the gain shows only in contrast, about
+//! σ_g·ΔT kelvin for a surface ΔT away from it. (Until 2026-12-22 g multiplied the whole
+//! count, ADC pedestal included: a static white pattern of σ_g·7000 counts, 1.4 K RMS at
+//! σ_g = 0.01, which no corrected camera shows; BENCHMARKS.md, issue 14's third pass.)
 
 use crate::rng::{RandomStream, Stream};
 use serde::{Deserialize, Serialize};

@@ -285,11 +285,14 @@ impl<'a> ThermalCamera<'a> {
         self.plane.edge_probes()
     }
 
-    /// Gain, FPN, temporal noise, defects and quantisation.
+    /// Gain, FPN, temporal noise, defects and quantisation. The residual gain g acts on the
+    /// signal's departure from the radiance of the shutter at the correction in force (see
+    /// [`crate::fpn`]): counts = G·(L + (g − 1)·(L − L_shutter)) + O + offsets.
     fn quantise(&self, k: usize, signal: &[f64], offsets: &[f64]) -> Vec<u16> {
         let n_pixels = signal.len();
         let w = self.rig.camera.width;
         let (adc, noise, fpn) = (&self.adc, &self.noise, &self.fpn);
+        let shutter_radiance = self.band.radiance(self.nuc.current.sensor_k);
         let noise_counts_per_k = adc.gain * adc.radiance_per_k_300;
         (0..n_pixels)
             .into_par_iter()
@@ -297,7 +300,8 @@ impl<'a> ThermalCamera<'a> {
                 PixelDefect::Dead => 0,
                 defect => {
                     let hot = if defect == PixelDefect::Hot { noise.hot_offset_counts() } else { 0.0 };
-                    let value = fpn.gain[i] * (adc.gain * signal[i] + adc.offset)
+                    let value = adc.gain * (signal[i] + (fpn.gain[i] - 1.0) * (signal[i] - shutter_radiance))
+                        + adc.offset
                         + offsets[i]
                         + noise_counts_per_k * noise.kelvin(k as u64, i, i / w, n_pixels)
                         + hot;
