@@ -16,6 +16,12 @@ fn run(dir: &TempDir, scenario: &str, frames: Option<usize>) -> Sequence {
 }
 
 /// A camera inside a blackbody sphere (every pixel sees `temperature_k`), noise and FPN off.
+/// Population standard deviation of `values`.
+fn standard_deviation(values: &[f64]) -> f64 {
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64).sqrt()
+}
+
 fn uniform_scene(dir: &TempDir, temperature_k: f64, netd_k: f64, heating: &str) -> String {
     dir.write(
         "sphere.toml",
@@ -104,9 +110,7 @@ fn counts_recover_temperature_within_50_mk_and_noise_matches_netd() {
     for f in &seq.frames {
         values.extend(seq.raw_frame(f).unwrap().data.iter().map(|&v| f64::from(v)));
     }
-    let mean = values.iter().sum::<f64>() / values.len() as f64;
-    let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64).sqrt();
-    let measured_netd = std / counts_per_k;
+    let measured_netd = standard_deviation(&values) / counts_per_k;
     assert!((measured_netd - netd).abs() / netd < 0.05, "measured NETD {measured_netd} K");
 }
 
@@ -126,8 +130,7 @@ fn gain_non_uniformity_shows_only_in_contrast_to_the_corrected_temperature() {
         let seq = run(&dir, &scenario, Some(2));
         let raw = seq.raw_frame(&seq.frames[1]).unwrap();
         let values: Vec<f64> = raw.data.iter().map(|&v| f64::from(v)).collect();
-        let mean = values.iter().sum::<f64>() / values.len() as f64;
-        ((values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64).sqrt(), seq)
+        (standard_deviation(&values), seq)
     };
     let (flat, _) = spatial_std(300.0);
     assert!(flat < 0.6, "a scene at the corrected temperature shows {flat} counts RMS of gain pattern");
