@@ -30,9 +30,32 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Runs `scenario` `runs` times at `width`×`height` with `frames` frames and `threads` threads.
-pub fn run(scenario: &Path, width: usize, height: usize, frames: usize, runs: usize, threads: usize) -> Result<BenchResult> {
+/// A temporal-sampling plan to measure instead of the scenario's own (the baseline of
+/// `isotherm bench --vs-global`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SamplingOverride {
+    /// The plan.
+    pub sampling: isotherm_sim::microbolometer::Sampling,
+    /// Its `max_motion_px_per_sample`.
+    pub max_motion_px_per_sample: f64,
+}
+
+/// Runs `scenario` `runs` times at `width`×`height` with `frames` frames and `threads` threads
+/// (with `sampling`'s plan instead of the scenario's, when given).
+pub fn run(
+    scenario: &Path,
+    width: usize,
+    height: usize,
+    frames: usize,
+    runs: usize,
+    threads: usize,
+    sampling: Option<SamplingOverride>,
+) -> Result<BenchResult> {
     let mut loaded = crate::harness::scenario::HarnessScenario::load(scenario)?.loaded;
+    if let Some(o) = sampling {
+        loaded.scenario.camera.microbolometer.sampling = o.sampling;
+        loaded.scenario.camera.microbolometer.max_motion_px_per_sample = o.max_motion_px_per_sample;
+    }
     loaded.scenario.camera.width = width;
     loaded.scenario.camera.height = height;
     loaded.scenario.output.ground_truth_images = false;

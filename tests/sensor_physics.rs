@@ -4,15 +4,19 @@
 mod common;
 use common::{small_scenario, TempDir};
 use isotherm_sequence::{image_io, layout, Sequence};
-use isotherm_sim::generate::{generate, GenerateOptions};
+use isotherm_sim::generate::{generate, GenerateOptions, GenerateSummary};
 use std::path::Path;
 
 fn run(dir: &TempDir, scenario: &str, frames: Option<usize>) -> Sequence {
+    run_with_summary(dir, scenario, frames).0
+}
+
+fn run_with_summary(dir: &TempDir, scenario: &str, frames: Option<usize>) -> (Sequence, GenerateSummary) {
     let path = dir.write("scenario.toml", scenario);
     let loaded = isotherm::harness::scenario::HarnessScenario::load(&path).unwrap().loaded;
     let out = dir.path().join("seq");
-    generate(&loaded, &GenerateOptions { out: out.clone(), force: true, seed: None, frames }, &|_, _| {}).unwrap();
-    Sequence::open(&out).unwrap()
+    let summary = generate(&loaded, &GenerateOptions { out: out.clone(), force: true, seed: None, frames }, &|_, _| {}).unwrap();
+    (Sequence::open(&out).unwrap(), summary)
 }
 
 /// A camera inside a blackbody sphere (every pixel sees `temperature_k`), noise and FPN off.
@@ -245,6 +249,41 @@ fn doubling_the_temporal_samples_changes_the_signal_by_less_than_a_tenth_of_netd
     let rms_k = (images[0].iter().zip(&images[1]).map(|(a, b)| (f64::from(a - b) / per_kelvin).powi(2)).sum::<f64>() / n).sqrt();
     eprintln!("RMS change {rms_k:.5} K");
     assert!(rms_k < 0.004, "RMS change {rms_k} K");
+}
+
+/// The quickstart's signal at frame 5 with per-pixel temporal sampling (the default) and with
+/// the global plan at the same motion limit (every pixel at the density of the image corner
+/// and the nearest depth); returns the RMS difference in kelvin and the ratio of camera rays.
+fn per_pixel_against_global(scene: &str) -> (f64, f64) {
+    let dir = TempDir::new("per-pixel");
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/quickstart.toml")).unwrap();
+    let base = base.replace("builtin:office", scene);
+    let mut runs = Vec::new();
+    for sampling in ["per-pixel", "global"] {
+        let scenario = base.replace("line_time_s = 27.8e-6", &format!("line_time_s = 27.8e-6\nsampling = \"{sampling}\""));
+        let (seq, summary) = run_with_summary(&dir, &format!("{scenario}\n[output]\nrosbag = false\n"), Some(6));
+        runs.push((seq.groundtruth_image(layout::GT_SIGNAL_DIR, 5).unwrap().data, summary.primary_rays));
+    }
+    let band = isotherm_sim::radiometry::BandRadiance::new(&Default::default());
+    let per_kelvin = band.radiance_and_derivative(300.0).1;
+    let (per_pixel, global) = (&runs[0], &runs[1]);
+    let n = per_pixel.0.len() as f64;
+    let rms_k = (per_pixel.0.iter().zip(&global.0).map(|(a, b)| (f64::from(a - b) / per_kelvin).powi(2)).sum::<f64>() / n).sqrt();
+    let ray_ratio = per_pixel.1 as f64 / global.1 as f64;
+    eprintln!("{scene}: RMS difference {rms_k:.5} K, rays per-pixel / global {ray_ratio:.3}");
+    (rms_k, ray_ratio)
+}
+
+/// Per-pixel sampling agrees with the global plan within NETD/10 RMS from at least a quarter
+/// fewer rays, on the static office and on the office with a walking person (whose moving
+/// box takes the global count).
+#[test]
+fn per_pixel_sampling_matches_the_global_plan_with_fewer_rays() {
+    for (scene, max_ray_ratio) in [("builtin:office", 0.75), (concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/office-person.toml"), 0.9)] {
+        let (rms_k, ray_ratio) = per_pixel_against_global(scene);
+        assert!(rms_k < 0.004, "{scene}: RMS difference {rms_k} K");
+        assert!(ray_ratio < max_ray_ratio, "{scene}: per-pixel sampling cast {ray_ratio} of the global plan's rays");
+    }
 }
 
 #[test]

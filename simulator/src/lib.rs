@@ -29,6 +29,7 @@ pub mod rolling_shutter;
 pub mod scenario;
 pub mod scene;
 pub mod spline;
+pub mod temporal_sampling;
 pub mod thermal_camera;
 pub mod trajectory;
 

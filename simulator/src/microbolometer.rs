@@ -12,12 +12,14 @@
 //! the rolling shutter and the blur are exact for piecewise-linear p. The filter is linear, so
 //! one state per pixel suffices: sub-pixel samples add their forced responses. Before t = 0 the camera
 //! is assumed to have viewed the t = 0 scene (steady state, m = p). Sample density adapts to
-//! image motion per frame interval (ESIM-style): enough samples that no point moves more than
-//! `max_motion_px_per_sample` between two renders.
+//! image motion per frame interval (ESIM-style), per pixel or for the whole image
+//! ([`crate::temporal_sampling`]): enough samples that no point moves more than
+//! `max_motion_px_per_sample` between two renders. Each pixel is integrated over its own
+//! uniform steps, independently of the others, so its result does not depend on the plan of
+//! any other pixel or on the thread count.
 
 use crate::error::{Result, SimError};
 use crate::rolling_shutter::Readout;
-use crate::trajectory::Trajectory;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -34,8 +36,11 @@ pub struct MicrobolometerConfig {
     /// Column readout delay, s.
     #[serde(default)]
     pub pixel_time_s: f64,
-    /// Largest image motion between two renders, px (1.0: doubling the renders changes the
-    /// quickstart by 2.4 mK RMS, below NETD/10; see tests/sensor_physics.rs).
+    /// Largest image motion between two renders of a pixel, px: per pixel, of what the pixel
+    /// sees; with `sampling = "global"`, of the image corner at the nearest depth, a bound
+    /// (0.75, per pixel: doubling the renders changes the quickstart by less than NETD/10, see
+    /// tests/sensor_physics.rs; more accurate than the former global 1.0, with a third fewer
+    /// rays — BENCHMARKS.md).
     #[serde(default = "default_motion")]
     pub max_motion_px_per_sample: f64,
     /// Fewest renders per frame interval.
@@ -44,6 +49,22 @@ pub struct MicrobolometerConfig {
     /// Most renders per frame interval.
     #[serde(default = "default_max_samples")]
     pub max_samples_per_frame: usize,
+    /// Whether the render count adapts per pixel or for the whole image.
+    #[serde(default)]
+    pub sampling: Sampling,
+}
+
+/// `camera.microbolometer.sampling`: how the render count of a frame interval is chosen
+/// ([`crate::temporal_sampling`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sampling {
+    /// Each pixel by the image motion of what it sees (the global count where that cannot
+    /// be bounded).
+    #[default]
+    PerPixel,
+    /// One count for the whole image from the trajectory's speed and the nearest depth.
+    Global,
 }
 
 fn default_tau() -> f64 {
@@ -53,7 +74,7 @@ fn default_line_time() -> f64 {
     27.8e-6
 }
 fn default_motion() -> f64 {
-    1.0
+    0.75
 }
 fn default_min_samples() -> usize {
     4
@@ -71,6 +92,7 @@ impl Default for MicrobolometerConfig {
             max_motion_px_per_sample: default_motion(),
             min_samples_per_frame: default_min_samples(),
             max_samples_per_frame: default_max_samples(),
+            sampling: Sampling::default(),
         }
     }
 }
@@ -159,6 +181,31 @@ fn history(old: Incident, new: Incident, t0: f64, t1: f64, probe: impl Fn(f64) -
     (segments, 4)
 }
 
+/// The history over a step whose surface changes, rebuilt from `refine` equal sub-steps (each
+/// linear or bisected as in [`history`]): several crossings inside the step, or a texture that
+/// is not linear over it, are then resolved as at the fine grid. Returns the pieces and the
+/// extra samples taken (sub-step ends and bisection probes).
+fn refined_history(old: Incident, new: Incident, t0: f64, t1: f64, refine: u32, probe: impl Fn(f64) -> Incident) -> (Vec<Segment>, u64) {
+    let mut pieces = Vec::with_capacity(4 * refine as usize);
+    let (mut a, mut before, mut samples) = (t0, old, 0);
+    for i in 1..=refine {
+        let (b, after) = if i == refine {
+            (t1, new)
+        } else {
+            let b = t0 + (t1 - t0) * f64::from(i) / f64::from(refine);
+            samples += 1;
+            (b, probe(b))
+        };
+        let (segments, count) = history(before, after, a, b, &probe);
+        if count > 1 {
+            samples += EDGE_BISECTIONS as u64;
+        }
+        pieces.extend_from_slice(&segments[..count]);
+        (a, before) = (b, after);
+    }
+    (pieces, samples)
+}
+
 /// Response at `t` to the history, starting from zero at the step start.
 fn forced_response(segments: &[Segment], t: f64, tau: f64) -> f64 {
     let mut m = 0.0;
@@ -184,6 +231,7 @@ pub struct FocalPlane {
     state: Vec<f64>,
     incident: Vec<Incident>,
     edge_probes: std::sync::atomic::AtomicU64,
+    samples_taken: std::sync::atomic::AtomicU64,
 }
 
 impl FocalPlane {
@@ -191,7 +239,16 @@ impl FocalPlane {
     pub fn new(width: usize, samples_per_pixel: usize, tau_s: f64, time_s: f64, initial: Vec<Incident>) -> Self {
         let state =
             initial.chunks(samples_per_pixel).map(|c| c.iter().map(|i| i.radiance).sum::<f64>() / samples_per_pixel as f64).collect();
-        Self { width, samples_per_pixel, tau_s, time_s, state, incident: initial, edge_probes: Default::default() }
+        Self {
+            width,
+            samples_per_pixel,
+            tau_s,
+            time_s,
+            state,
+            incident: initial,
+            edge_probes: Default::default(),
+            samples_taken: Default::default(),
+        }
     }
 
     /// Current time, s.
@@ -204,68 +261,89 @@ impl FocalPlane {
         self.edge_probes.load(std::sync::atomic::Ordering::Relaxed)
     }
 
-    /// Advances to `t_next_s`, sampling `source`. Pixels whose readout time lies in
-    /// [now, t_next) are written to `signal`.
-    pub fn step(&mut self, t_next_s: f64, readout: &Readout, source: &impl IncidentSource, signal: &mut [f64]) {
-        let (t0, tau, width, spp) = (self.time_s, self.tau_s, self.width, self.samples_per_pixel);
-        let decay_step = (-(t_next_s - t0) / tau).exp();
-        let probes = &self.edge_probes;
+    /// Camera-ray samples taken so far (step ends and edge probes).
+    pub fn samples_taken(&self) -> u64 {
+        self.samples_taken.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// Advances from now to `t_end_s`, sampling `source`: pixel i takes `steps[i]` equal steps
+    /// of [t_first_s, t_end_s] (the first one starts now; see [`step_time`]). Pixels whose
+    /// readout time lies in [now, t_end) are written to `signal`. A step of a pixel whose
+    /// surface changes, when coarser than the interval's `fine_steps`, is integrated over
+    /// sub-steps no longer than the fine grid's (`refined_history`): edges are where the
+    /// linear history is wrong, so they get the global density back.
+    #[allow(clippy::too_many_arguments)]
+    pub fn advance(
+        &mut self,
+        t_first_s: f64,
+        t_end_s: f64,
+        steps: &[u32],
+        fine_steps: u32,
+        readout: &Readout,
+        source: &impl IncidentSource,
+        signal: &mut [f64],
+    ) {
+        let (t_start, tau, width, spp) = (self.time_s, self.tau_s, self.width, self.samples_per_pixel);
+        let (probes, taken) = (&self.edge_probes, &self.samples_taken);
         self.state
             .par_chunks_mut(width)
             .zip(self.incident.par_chunks_mut(width * spp))
             .zip(signal.par_chunks_mut(width))
             .enumerate()
             .for_each(|(row, ((state, incident), signal))| {
-                let mut row_probes = 0;
+                let (mut row_probes, mut row_samples) = (0, 0);
                 for col in 0..width {
                     let t_read = readout.time_s(col, row);
-                    let read = t_read >= t0 && t_read < t_next_s;
-                    let (mut end, mut at_read) = (0.0, 0.0);
-                    for s in 0..spp {
-                        let sub = (row * width + col) * spp + s;
-                        let old = incident[col * spp + s];
-                        let new = source.incident(sub, t_next_s);
-                        let (segments, n) = history(old, new, t0, t_next_s, |t| source.incident(sub, t));
-                        if n > 1 {
-                            row_probes += EDGE_BISECTIONS as u64;
+                    let n = steps[row * width + col].max(1);
+                    let mut t0 = t_start;
+                    for j in 1..=n {
+                        let t1 = step_time(t_first_s, t_end_s, j, n);
+                        let read = t_read >= t0 && t_read < t1;
+                        let (mut end, mut at_read) = (0.0, 0.0);
+                        for s in 0..spp {
+                            let sub = (row * width + col) * spp + s;
+                            let old = incident[col * spp + s];
+                            let new = source.incident(sub, t1);
+                            let probe = |t| source.incident(sub, t);
+                            let respond = |pieces: &[Segment]| {
+                                (forced_response(pieces, t1, tau), if read { forced_response(pieces, t_read, tau) } else { 0.0 })
+                            };
+                            let refine = fine_steps.div_ceil(n);
+                            let ((at_end, at_t_read), step_probes) = if old.surface != new.surface && refine > 1 {
+                                let (pieces, step_probes) = refined_history(old, new, t0, t1, refine, probe);
+                                (respond(&pieces), step_probes)
+                            } else {
+                                let (segments, count) = history(old, new, t0, t1, probe);
+                                (respond(&segments[..count]), if count > 1 { EDGE_BISECTIONS as u64 } else { 0 })
+                            };
+                            row_probes += step_probes;
+                            end += at_end;
+                            at_read += at_t_read;
+                            incident[col * spp + s] = new;
                         }
-                        end += forced_response(&segments[..n], t_next_s, tau);
                         if read {
-                            at_read += forced_response(&segments[..n], t_read, tau);
+                            signal[col] = (-(t_read - t0) / tau).exp() * state[col] + at_read / spp as f64;
                         }
-                        incident[col * spp + s] = new;
+                        state[col] = (-(t1 - t0) / tau).exp() * state[col] + end / spp as f64;
+                        t0 = t1;
                     }
-                    if read {
-                        signal[col] = (-(t_read - t0) / tau).exp() * state[col] + at_read / spp as f64;
-                    }
-                    state[col] = decay_step * state[col] + end / spp as f64;
+                    row_samples += u64::from(n) * spp as u64;
                 }
                 probes.fetch_add(row_probes, std::sync::atomic::Ordering::Relaxed);
+                taken.fetch_add(row_samples + row_probes, std::sync::atomic::Ordering::Relaxed);
             });
-        self.time_s = t_next_s;
+        self.time_s = t_end_s;
     }
 }
 
-/// Renders per frame interval: enough that image motion per render stays under the limit.
-pub fn samples_for_interval(
-    config: &MicrobolometerConfig,
-    trajectory: &Trajectory,
-    t0_s: f64,
-    t1_s: f64,
-    focal_px: f64,
-    half_diagonal_px: f64,
-    min_depth_m: f64,
-) -> usize {
-    let mut max_rate_px_s: f64 = 0.0;
-    for k in 0..=4 {
-        let s = trajectory.sample(t0_s + (t1_s - t0_s) * k as f64 / 4.0);
-        let corner = 1.0 + (half_diagonal_px / focal_px).powi(2);
-        let rotation = focal_px * corner * s.angular_velocity_in_camera_rad_s.norm();
-        let translation = focal_px * corner.sqrt() * s.velocity_in_world_m_s.norm() / min_depth_m.max(0.05);
-        max_rate_px_s = max_rate_px_s.max(rotation + translation);
+/// End of step `j` of `n` equal steps of [t_first_s, t_end_s]; the last one is `t_end_s` itself.
+#[inline]
+pub fn step_time(t_first_s: f64, t_end_s: f64, j: u32, n: u32) -> f64 {
+    if j >= n {
+        t_end_s
+    } else {
+        t_first_s + (t_end_s - t_first_s) * f64::from(j) / f64::from(n)
     }
-    let needed = (max_rate_px_s * (t1_s - t0_s) / config.max_motion_px_per_sample).ceil() as usize;
-    needed.clamp(config.min_samples_per_frame, config.max_samples_per_frame)
 }
 
 #[cfg(test)]
@@ -295,7 +373,7 @@ mod tests {
         let mut plane = FocalPlane::new(1, 1, tau, 0.0, vec![Incident { radiance: 0.0, surface: 0 }; 20]);
         let mut signal = vec![f64::NAN; 20];
         for k in 1..=5 {
-            plane.step(k as f64 * 0.004, &readout, &edge, &mut signal);
+            plane.advance((k - 1) as f64 * 0.004, k as f64 * 0.004, &[1; 20], 1, &readout, &edge, &mut signal);
         }
         for (row, s) in signal.iter().enumerate() {
             let t = row as f64 * 0.001 - edge.at_s;

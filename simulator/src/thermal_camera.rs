@@ -7,7 +7,7 @@ use crate::adc::Adc;
 use crate::camera::{PinholeRadtan, RayTable};
 use crate::error::Result;
 use crate::fpn::FixedPatternNoise;
-use crate::microbolometer::{samples_for_interval, FocalPlane, Incident, IncidentSource};
+use crate::microbolometer::{step_time, FocalPlane, Incident, IncidentSource, Sampling};
 use crate::noise::{PixelDefect, TemporalNoise};
 use crate::nuc::{NucController, SensorTemperature};
 use crate::radiometry::BandRadiance;
@@ -15,6 +15,7 @@ use crate::render::Renderer;
 use crate::rolling_shutter::Readout;
 use crate::scenario::CameraConfig;
 use crate::scene::Scene;
+use crate::temporal_sampling::{per_pixel_steps, samples_for_interval, DepthSnapshot, PlanInputs};
 use crate::trajectory::Trajectory;
 use isotherm_sequence::calibration::pose_to_matrix;
 use isotherm_sequence::{CameraCalibration, Pose, ThermalCalibration};
@@ -93,25 +94,44 @@ impl CameraRig<'_> {
 /// Surface key of the closed shutter.
 const SHUTTER_SURFACE: u64 = u64::MAX;
 
-/// The scene as seen during one microbolometer step: poses between the step's end points are
-/// interpolated (lerp/slerp — the step is a few ms, far below the trajectory's bandwidth).
-struct StepSource<'a, F: Fn(f64) -> Option<f64> + Sync> {
+/// The scene as seen during one frame interval: the camera pose at the fine grid of the
+/// interval's global render count (exact trajectory poses), interpolated (lerp/slerp) between
+/// them — a step of the grid is a few ms, far below the trajectory's bandwidth.
+struct IntervalSource<'a, F: Fn(f64) -> Option<f64> + Sync> {
     rig: &'a CameraRig<'a>,
-    t0: f64,
-    t1: f64,
-    pose0: Pose,
-    pose1: Pose,
-    render_index: u64,
+    /// Grid times, `poses.len()` of them; the first is the interval's start.
+    times: Vec<f64>,
+    poses: Vec<Pose>,
+    /// Render index of the grid's first step (hemisphere sampling keys).
+    first_render_index: u64,
     shutter: &'a F,
 }
 
-impl<F: Fn(f64) -> Option<f64> + Sync> IncidentSource for StepSource<'_, F> {
+impl<F: Fn(f64) -> Option<f64> + Sync> IntervalSource<'_, F> {
+    /// The grid step [times[a], times[a + 1]] holding `t_s` (its right end included).
+    fn grid_step(&self, t_s: f64) -> usize {
+        let last = self.times.len() - 2;
+        let span = self.times[last + 1] - self.times[0];
+        let mut a = (((t_s - self.times[0]) / span * (last + 1) as f64) as usize).min(last);
+        while a > 0 && t_s <= self.times[a] {
+            a -= 1;
+        }
+        while a < last && t_s > self.times[a + 1] {
+            a += 1;
+        }
+        a
+    }
+}
+
+impl<F: Fn(f64) -> Option<f64> + Sync> IncidentSource for IntervalSource<'_, F> {
     fn incident(&self, sub: usize, t_s: f64) -> Incident {
         if let Some(radiance) = (self.shutter)(t_s) {
             return Incident { radiance, surface: SHUTTER_SURFACE };
         }
-        let pose = if t_s >= self.t1 { self.pose1 } else { self.pose0.lerp_slerp(&self.pose1, (t_s - self.t0) / (self.t1 - self.t0)) };
-        self.rig.incident(sub, &pose, t_s, self.render_index)
+        let a = self.grid_step(t_s);
+        let (t0, t1) = (self.times[a], self.times[a + 1]);
+        let pose = if t_s >= t1 { self.poses[a + 1] } else { self.poses[a].lerp_slerp(&self.poses[a + 1], (t_s - t0) / (t1 - t0)) };
+        self.rig.incident(sub, &pose, t_s, self.first_render_index + a as u64)
     }
 }
 
@@ -144,8 +164,10 @@ pub struct ThermalCamera<'a> {
     plane: FocalPlane,
     render_index: u64,
     min_depth_m: f64,
+    last_depth: Option<DepthSnapshot>,
     last_counts: Option<Vec<u16>>,
-    /// Global-shutter renders so far.
+    /// Renders of the global grid so far (`temporal_sampling`: pixels of a per-pixel plan take
+    /// fewer; `primary_rays` counts the rays cast).
     pub renders: usize,
     /// Primary rays so far.
     pub primary_rays: u64,
@@ -187,6 +209,7 @@ impl<'a> ThermalCamera<'a> {
             plane,
             render_index: 1,
             min_depth_m: 0.3,
+            last_depth: None,
             last_counts: None,
             renders: 0,
             primary_rays: 0,
@@ -250,33 +273,35 @@ impl<'a> ThermalCamera<'a> {
         let t_k = readout.first_row_s;
         let focal_px = camera.intrinsics[0].max(camera.intrinsics[1]);
         let half_diagonal_px = 0.5 * ((camera.width * camera.width + camera.height * camera.height) as f64).sqrt();
-        let n_samples = samples_for_interval(m, self.rig.trajectory, t_k, t_next, focal_px, half_diagonal_px, self.min_depth_m);
+        let global = samples_for_interval(m, self.rig.trajectory, t_k, t_next, focal_px, half_diagonal_px, self.min_depth_m);
+        let steps = match (&self.last_depth, m.sampling) {
+            (Some(snapshot), Sampling::PerPixel) => {
+                let moving_bounds = self.rig.renderer.scene.moving_bounds(snapshot.time_s, t_next);
+                let inputs = PlanInputs {
+                    config: m,
+                    camera,
+                    rays: &self.rig.rays,
+                    trajectory: self.rig.trajectory,
+                    snapshot,
+                    moving_bounds: &moving_bounds,
+                };
+                per_pixel_steps(&inputs, t_k, t_next, global)
+            }
+            _ => vec![global as u32; camera.width * camera.height],
+        };
         let mut signal = vec![f64::NAN; camera.width * camera.height];
         let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
         let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
-        let mut pose_start = self.rig.trajectory.pose(t_k);
-        let probes_before = self.plane.edge_probes();
-        for j in 1..=n_samples {
-            let t = t_k + (t_next - t_k) * j as f64 / n_samples as f64;
-            let pose_end = self.rig.trajectory.pose(t);
-            let source = StepSource {
-                rig: &self.rig,
-                t0: self.plane.time_s(),
-                t1: t,
-                pose0: pose_start,
-                pose1: pose_end,
-                render_index: self.render_index,
-                shutter: &shutter,
-            };
-            self.plane.step(t, readout, &source, &mut signal);
-            self.render_index += 1;
-            self.renders += 1;
-            if shutter(t).is_none() {
-                self.primary_rays += self.rig.rays.samples.len() as u64;
-            }
-            pose_start = pose_end;
-        }
-        self.primary_rays += self.plane.edge_probes() - probes_before;
+        let n = global as u32;
+        let mut times: Vec<f64> = (1..=n).map(|j| step_time(t_k, t_next, j, n)).collect();
+        times.insert(0, self.plane.time_s());
+        let poses = std::iter::once(self.rig.trajectory.pose(t_k)).chain(times[1..].iter().map(|&t| self.rig.trajectory.pose(t))).collect();
+        let source = IntervalSource { rig: &self.rig, times, poses, first_render_index: self.render_index, shutter: &shutter };
+        let samples_before = self.plane.samples_taken();
+        self.plane.advance(t_k, t_next, &steps, n, readout, &source, &mut signal);
+        self.render_index += u64::from(n);
+        self.renders += global;
+        self.primary_rays += self.plane.samples_taken() - samples_before;
         signal
     }
 
@@ -317,6 +342,7 @@ impl<'a> ThermalCamera<'a> {
         let (z, cos) = self.rig.render_depth(pose, t_s);
         self.primary_rays += z.len() as u64;
         self.min_depth_m = f64::from(z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
+        self.last_depth = Some(DepthSnapshot { time_s: t_s, world_from_camera: *pose, depth_m: z.clone() });
         (z, cos)
     }
 

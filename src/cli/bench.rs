@@ -15,17 +15,48 @@ pub struct BenchArgs {
     /// Runs per configuration.
     #[arg(long, default_value_t = 3)]
     runs: usize,
+    /// Also measure every configuration with the global sampling plan at this motion limit,
+    /// px (1.0: the plan before per-pixel sampling), runs alternating, and print the ratio.
+    #[arg(long, value_name = "MOTION_PX")]
+    vs_global: Option<f64>,
 }
 
 impl BenchArgs {
     pub fn run(self) -> Result<()> {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        println!("| resolution | threads | frames/s (median of {}) | Mrays/s | runs (s) |\n|---|---|---|---|---|", self.runs);
+        println!("| resolution | threads | plan | frames/s (median of {}) | Mrays/s (mean) | runs (s) | speed-up vs global |\n|---|---|---|---|---|---|---|", self.runs);
+        let baseline = self.vs_global.map(|m| isotherm::bench::SamplingOverride {
+            sampling: isotherm_sim::microbolometer::Sampling::Global,
+            max_motion_px_per_sample: m,
+        });
         for (w, h) in [(320, 256), (640, 512)] {
             for threads in [1, cores] {
-                let r = isotherm::bench::run(&self.scenario, w, h, self.frames, self.runs, threads)?;
-                let runs_s: Vec<String> = r.runs_s.iter().map(|t| format!("{t:.2}")).collect();
-                println!("| {w}x{h} | {threads} | {:.2} | {:.2} | {} |", r.frames_per_s, r.rays_per_s / 1e6, runs_s.join(", "));
+                let plans: Vec<Option<isotherm::bench::SamplingOverride>> = std::iter::once(None).chain(baseline.map(Some)).collect();
+                let mut results: Vec<isotherm::bench::BenchResult> = Vec::new();
+                for run in 0..self.runs.max(1) {
+                    for (i, plan) in plans.iter().enumerate() {
+                        let r = isotherm::bench::run(&self.scenario, w, h, self.frames, 1, threads, *plan)?;
+                        if run == 0 {
+                            results.push(r);
+                        } else {
+                            results[i].runs_s.extend(r.runs_s);
+                            results[i].rays_per_s += r.rays_per_s;
+                        }
+                    }
+                }
+                let fps = |r: &isotherm::bench::BenchResult| self.frames as f64 / isotherm::bench::median(r.runs_s.clone());
+                let scenario_fps = fps(&results[0]);
+                for (i, r) in results.iter().enumerate() {
+                    let runs_s: Vec<String> = r.runs_s.iter().map(|t| format!("{t:.2}")).collect();
+                    let plan = if i == 0 { "scenario".to_string() } else { format!("global {} px", self.vs_global.unwrap_or_default()) };
+                    let ratio = if i == 0 { "1.00".to_string() } else { format!("{:.2}", scenario_fps / fps(r)) };
+                    println!(
+                        "| {w}x{h} | {threads} | {plan} | {:.2} | {:.2} | {} | {ratio} |",
+                        fps(r),
+                        r.rays_per_s / r.runs_s.len() as f64 / 1e6,
+                        runs_s.join(", ")
+                    );
+                }
             }
         }
         Ok(())

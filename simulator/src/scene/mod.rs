@@ -391,6 +391,28 @@ impl Scene {
         best
     }
 
+    /// World boxes (min and max corner) that hold each moving object over [t0_s, t1_s]: its
+    /// rest box swept along its displacement, sampled at 9 times and padded by the largest
+    /// motion between two samples.
+    pub fn moving_bounds(&self, t0_s: f64, t1_s: f64) -> Vec<[Vector3<f64>; 2]> {
+        const SAMPLES: usize = 9;
+        self.moving
+            .iter()
+            .map(|group| {
+                let rest = group.shapes.iter().map(bvh::aabb::Bounded::aabb).fold(None::<[Vector3<f64>; 2]>, |acc, b| {
+                    let (lo, hi) = (b.min.coords, b.max.coords);
+                    Some(acc.map_or([lo, hi], |[a, c]| [a.inf(&lo), c.sup(&hi)]))
+                });
+                let Some([lo, hi]) = rest else { return [Vector3::zeros(), Vector3::zeros()] };
+                let displacements: Vec<Vector3<f64>> =
+                    (0..SAMPLES).map(|k| group.motion.displacement_m(t0_s + (t1_s - t0_s) * k as f64 / (SAMPLES - 1) as f64)).collect();
+                let pad = displacements.windows(2).map(|w| (w[1] - w[0]).norm()).fold(0.0, f64::max);
+                let (d_lo, d_hi) = displacements.iter().fold((displacements[0], displacements[0]), |(a, b), d| (a.inf(d), b.sup(d)));
+                [lo + d_lo.add_scalar(-pad), hi + d_hi.add_scalar(pad)]
+            })
+            .collect()
+    }
+
     /// The static objects' accelerator (tests compare it with brute force).
     pub fn accelerator(&self) -> &Accelerator {
         &self.accelerator

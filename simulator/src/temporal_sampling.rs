@@ -1,0 +1,241 @@
+//! How many global-shutter renders the microbolometer integration takes per frame interval
+//! (ESIM-style adaptive sampling: no point of the image may move more than
+//! `max_motion_px_per_sample` between two renders of the pixel it lies on).
+//!
+//! * [`samples_for_interval`], the global bound: one count for the whole image, from the
+//!   trajectory's angular and linear speed at the image corner and the nearest depth of the last
+//!   frame. It is the fine grid: no pixel is sampled more often.
+//! * [`per_pixel_steps`], the per-pixel plan (`sampling = "per-pixel"`): the surface point seen
+//!   by each pixel in the last depth frame is projected into the camera at five times of the
+//!   interval (lens distortion included), which gives that point's own image motion. A pixel
+//!   can be crossed during the interval only by surfaces that are, at its start, within one
+//!   interval's largest image motion F of it (or by what enters from outside the view), so the
+//!   count of pixel i is the largest need within a window of radius 2F + 2 around it (2F: the
+//!   depth frame is half an interval old and the flow of the window's points is itself
+//!   sampled), and the band of the global bound's motion along the border takes the global
+//!   count. Where the plan cannot be made — no depth frame yet, objects that move on their own
+//!   (their motion is not in the camera's flow), a point behind the camera — it falls back to
+//!   the global count for those pixels or the whole image. Invariant: every pixel's count lies
+//!   in [min_samples_per_frame, global count]; with the global plan the integration is bit for
+//!   bit the former render-by-render one.
+
+use crate::camera::{PinholeRadtan, RayTable};
+use crate::microbolometer::MicrobolometerConfig;
+use crate::trajectory::Trajectory;
+use isotherm_sequence::Pose;
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+/// Renders per frame interval, global bound: enough that image motion per render stays under
+/// the limit at the image corner and at the nearest depth.
+pub fn samples_for_interval(
+    config: &MicrobolometerConfig,
+    trajectory: &Trajectory,
+    t0_s: f64,
+    t1_s: f64,
+    focal_px: f64,
+    half_diagonal_px: f64,
+    min_depth_m: f64,
+) -> usize {
+    let mut max_rate_px_s: f64 = 0.0;
+    for k in 0..=4 {
+        let s = trajectory.sample(t0_s + (t1_s - t0_s) * k as f64 / 4.0);
+        let corner = 1.0 + (half_diagonal_px / focal_px).powi(2);
+        let rotation = focal_px * corner * s.angular_velocity_in_camera_rad_s.norm();
+        let translation = focal_px * corner.sqrt() * s.velocity_in_world_m_s.norm() / min_depth_m.max(0.05);
+        max_rate_px_s = max_rate_px_s.max(rotation + translation);
+    }
+    let needed = (max_rate_px_s * (t1_s - t0_s) / config.max_motion_px_per_sample).ceil() as usize;
+    needed.clamp(config.min_samples_per_frame, config.max_samples_per_frame)
+}
+
+/// The last depth frame: the exact z of every pixel centre and the pose it was taken from.
+#[derive(Debug, Clone)]
+pub struct DepthSnapshot {
+    /// Its time, s.
+    pub time_s: f64,
+    /// Pose of the camera at the depth frame.
+    pub world_from_camera: Pose,
+    /// z (optical axis) of the surface at each pixel centre, m; ∞ where the ray misses.
+    pub depth_m: Vec<f32>,
+}
+
+/// Times at which the flow of a point is sampled over an interval (the global bound's five).
+const FLOW_SAMPLES: usize = 5;
+
+/// Image motion of the point seen by one pixel over the interval.
+struct PointMotion {
+    /// Largest motion between two of the [`FLOW_SAMPLES`] times, px.
+    largest_segment_px: f64,
+    /// Path length over the interval, px.
+    path_px: f64,
+}
+
+/// The image motion of the surface point behind pixel `i` (None: it leaves the front of the
+/// camera, so the plan cannot bound it).
+fn point_motion(
+    camera: &PinholeRadtan,
+    ray: &Vector3<f64>,
+    depth_m: f32,
+    snapshot: &Pose,
+    cameras_from_world: &[Pose],
+) -> Option<PointMotion> {
+    let depth_m = f64::from(depth_m);
+    let mut previous: Option<(f64, f64)> = None;
+    let mut motion = PointMotion { largest_segment_px: 0.0, path_px: 0.0 };
+    for camera_from_world in cameras_from_world {
+        let point_in_camera = if depth_m.is_finite() && depth_m > 0.0 {
+            let point_in_world = snapshot * nalgebra::Point3::from(ray * (depth_m / ray.z));
+            (camera_from_world * point_in_world).coords
+        } else {
+            // A miss: a direction at infinity, moved by rotation only.
+            camera_from_world.rotation * (snapshot.rotation * ray)
+        };
+        let pixel = camera.project(&point_in_camera)?;
+        if let Some(p) = previous {
+            let d = ((pixel.0 - p.0).powi(2) + (pixel.1 - p.1).powi(2)).sqrt();
+            motion.largest_segment_px = motion.largest_segment_px.max(d);
+            motion.path_px += d;
+        }
+        previous = Some(pixel);
+    }
+    Some(motion)
+}
+
+/// What the per-pixel plan of one interval is made from.
+pub struct PlanInputs<'a> {
+    /// Sampling settings.
+    pub config: &'a MicrobolometerConfig,
+    /// Intrinsics.
+    pub camera: &'a PinholeRadtan,
+    /// Pixel-centre rays.
+    pub rays: &'a RayTable,
+    /// The camera's trajectory.
+    pub trajectory: &'a Trajectory,
+    /// The last depth frame.
+    pub snapshot: &'a DepthSnapshot,
+    /// World boxes of the moving objects from the snapshot to the interval's end
+    /// ([`crate::scene::Scene::moving_bounds`]).
+    pub moving_bounds: &'a [[Vector3<f64>; 2]],
+}
+
+/// Per-pixel render counts for the interval [t0_s, t1_s] (see the module documentation);
+/// `global` is the global bound.
+pub fn per_pixel_steps(inputs: &PlanInputs, t0_s: f64, t1_s: f64, global: usize) -> Vec<u32> {
+    let PlanInputs { config, camera, rays, trajectory, snapshot, moving_bounds } = *inputs;
+    let (w, h) = (camera.width, camera.height);
+    let n = w * h;
+    let floor = config.min_samples_per_frame.min(global);
+    if global <= floor || snapshot.depth_m.len() != n {
+        return vec![global as u32; n];
+    }
+    let cameras_from_world: Vec<Pose> =
+        (0..FLOW_SAMPLES).map(|k| trajectory.pose(t0_s + (t1_s - t0_s) * k as f64 / (FLOW_SAMPLES - 1) as f64).inverse()).collect();
+    let segments = (FLOW_SAMPLES - 1) as f64;
+    let motions: Vec<Option<PointMotion>> = (0..n)
+        .into_par_iter()
+        .map(|i| point_motion(camera, &rays.centre[i], snapshot.depth_m[i], &snapshot.world_from_camera, &cameras_from_world))
+        .collect();
+    let largest_flow_px = motions.iter().flatten().map(|m| m.path_px).fold(0.0, f64::max);
+    let need = motions
+        .iter()
+        .map(|m| match m {
+            Some(m) => ((segments * m.largest_segment_px / config.max_motion_px_per_sample).ceil() as usize).clamp(floor, global) as u32,
+            None => global as u32,
+        })
+        .collect::<Vec<u32>>();
+    let radius = (2.0 * largest_flow_px).ceil() as usize + 2;
+    let mut steps = dilate(&need, w, h, radius);
+    let border = ((global as f64 * config.max_motion_px_per_sample).ceil() as usize).max(radius);
+    for row in 0..h {
+        for col in 0..w {
+            if row < border || col < border || row + border >= h || col + border >= w {
+                steps[row * w + col] = global as u32;
+            }
+        }
+    }
+    for bounds in moving_bounds {
+        let [u0, v0, u1, v1] = match image_of_box(camera, bounds, &cameras_from_world) {
+            BoxImage::Hidden => continue,
+            BoxImage::Bounded(image) => image,
+            BoxImage::Unbounded => return vec![global as u32; n],
+        };
+        let r = radius as f64;
+        let (c0, c1) = (((u0 - r).floor().max(0.0)) as usize, ((u1 + r).ceil().max(0.0) as usize).min(w));
+        let (r0, r1) = (((v0 - r).floor().max(0.0)) as usize, ((v1 + r).ceil().max(0.0) as usize).min(h));
+        for row in r0..r1 {
+            steps[row * w + c0.min(c1)..row * w + c1].fill(global as u32);
+        }
+    }
+    steps
+}
+
+/// Where a world box appears over the interval.
+enum BoxImage {
+    /// Every corner behind every camera pose: never in view.
+    Hidden,
+    /// Pixel bounding box [u0, v0, u1, v1].
+    Bounded([f64; 4]),
+    /// Partly behind the camera: its image is unbounded.
+    Unbounded,
+}
+
+/// The image of a world box seen from each of `cameras_from_world`.
+fn image_of_box(camera: &PinholeRadtan, bounds: &[Vector3<f64>; 2], cameras_from_world: &[Pose]) -> BoxImage {
+    let mut image = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let (mut behind, mut total) = (0, 0);
+    for camera_from_world in cameras_from_world {
+        for corner in 0..8 {
+            let pick = |axis: usize| bounds[(corner >> axis) & 1][axis];
+            let point_in_camera = camera_from_world * nalgebra::Point3::new(pick(0), pick(1), pick(2));
+            total += 1;
+            match camera.project(&point_in_camera.coords) {
+                Some((u, v)) => image = [image[0].min(u), image[1].min(v), image[2].max(u), image[3].max(v)],
+                None => behind += 1,
+            }
+        }
+    }
+    match behind {
+        0 => BoxImage::Bounded(image),
+        b if b == total => BoxImage::Hidden,
+        _ => BoxImage::Unbounded,
+    }
+}
+
+/// Largest value within a (2·radius + 1)² square, separably (rows, then columns).
+fn dilate(values: &[u32], w: usize, h: usize, radius: usize) -> Vec<u32> {
+    let mut rows = vec![0u32; values.len()];
+    rows.par_chunks_mut(w).enumerate().for_each(|(row, out)| {
+        let line = &values[row * w..(row + 1) * w];
+        for (col, o) in out.iter_mut().enumerate() {
+            *o = line[col.saturating_sub(radius)..(col + radius + 1).min(w)].iter().copied().max().unwrap_or(0);
+        }
+    });
+    let mut out = vec![0u32; values.len()];
+    out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
+        let (lo, hi) = (row.saturating_sub(radius), (row + radius + 1).min(h));
+        for (col, o) in line.iter_mut().enumerate() {
+            *o = (lo..hi).map(|r| rows[r * w + col]).max().unwrap_or(0);
+        }
+    });
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dilation_takes_the_largest_value_of_the_square_window() {
+        let (w, h) = (7, 5);
+        let mut values = vec![1u32; w * h];
+        values[2 * w + 3] = 9;
+        let out = dilate(&values, w, h, 1);
+        for row in 0..h {
+            for col in 0..w {
+                let inside = row.abs_diff(2) <= 1 && col.abs_diff(3) <= 1;
+                assert_eq!(out[row * w + col], if inside { 9 } else { 1 }, "({col}, {row})");
+            }
+        }
+    }
+}
