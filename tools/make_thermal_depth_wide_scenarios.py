@@ -158,6 +158,24 @@ SCENARIOS = {
         scene='file = "builtin:office"', speed="slow", base=HALF_SPHERE, handheld=HANDHELD, duration_s=4.0,
         fpn=STRONG_FPN, sensor={"start_k": 296.0, "warmup_k": 8.0, "warmup_time_constant_s": 20.0,
                                 "random_walk_k_per_sqrt_s": 0.05}, nuc=NUC_OFF),
+    # Added 2026-12-23 as a pair that sorts after fpn-warmup-halfsphere-slow, so the rule deals one to
+    # each half and every earlier assignment stays as it was: the corrected sensor made the warm-up
+    # the FPN class's hardest case, and the tune half had no warm-up scenario to decide a default on.
+    "fpn-warmup-orbit": dict(
+        brief="office orbit; strong FPN while warming 1.5 K after power-on, no NUC",
+        what="The office orbit (medium) of fpn-drift-orbit just after power-on, with the warm-up of "
+             "fpn-warmup-halfsphere-slow: thermal-inertial's strong FPN (every term about twice the default) while "
+             "the focal plane warms by 8 K with τ 20 s plus a 0.05 K/√s walk, never corrected.",
+        scene='file = "builtin:office"', speed="medium", base=ORBIT, handheld=HANDHELD_ORBIT, duration_s=4.0,
+        fpn=STRONG_FPN, sensor={"start_k": 296.0, "warmup_k": 8.0, "warmup_time_constant_s": 20.0,
+                                "random_walk_k_per_sqrt_s": 0.05}, nuc=NUC_OFF),
+    "fpn-warmup-xyz-slow": dict(
+        brief="desk xyz; strong FPN while warming 1.5 K after power-on, no NUC",
+        what="Table I's desk-xyz-slow with the warm-up of fpn-warmup-halfsphere-slow: thermal-inertial's strong "
+             "FPN while the focal plane warms by 8 K with τ 20 s plus a 0.05 K/√s walk, never corrected.",
+        scene='file = "builtin:office"', speed="slow", base=DESK_XYZ, handheld=HANDHELD, duration_s=4.0,
+        fpn=STRONG_FPN, sensor={"start_k": 296.0, "warmup_k": 8.0, "warmup_time_constant_s": 20.0,
+                                "random_walk_k_per_sqrt_s": 0.05}, nuc=NUC_OFF),
     # --- outdoor courtyard --------------------------------------------------------------------
     "courtyard-facade-walk": dict(
         issue_figure="6.3 cm",
