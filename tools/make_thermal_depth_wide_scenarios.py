@@ -74,6 +74,8 @@ STRONG_COLUMN_PIXEL_FPN = {"column_counts_per_k": 90.0, "pixel_counts_per_k": 48
 STRONG_FPN = {"column_counts_per_k": 60.0, "shading_counts_per_k": 120.0, "pixel_counts_per_k": 25.0,
               "global_counts_per_k": 160.0, "residual_counts": 4.0, "gain_sigma": 0.02}
 NUC_OFF = {"enabled": False}
+# The focal plane just after power-on: an 8 K warm-up with τ 20 s plus a 0.05 K/√s walk.
+WARMUP_SENSOR = {"start_k": 296.0, "warmup_k": 8.0, "warmup_time_constant_s": 20.0, "random_walk_k_per_sqrt_s": 0.05}
 
 
 def walk(start, heading, look_offset, speed_m_s, base_s):
@@ -156,8 +158,7 @@ SCENARIOS = {
              "plus a 0.05 K/√s walk, never corrected: a global offset ramp of several kelvin equivalent and "
              "column stripes growing to over 1 K.",
         scene='file = "builtin:office"', speed="slow", base=HALF_SPHERE, handheld=HANDHELD, duration_s=4.0,
-        fpn=STRONG_FPN, sensor={"start_k": 296.0, "warmup_k": 8.0, "warmup_time_constant_s": 20.0,
-                                "random_walk_k_per_sqrt_s": 0.05}, nuc=NUC_OFF),
+        fpn=STRONG_FPN, sensor=WARMUP_SENSOR, nuc=NUC_OFF),
     # Added 2026-12-23 as a pair that sorts after fpn-warmup-halfsphere-slow, so the rule deals one to
     # each half and every earlier assignment stays as it was: the corrected sensor made the warm-up
     # the FPN class's hardest case, and the tune half had no warm-up scenario to decide a default on.
@@ -167,15 +168,13 @@ SCENARIOS = {
              "fpn-warmup-halfsphere-slow: thermal-inertial's strong FPN (every term about twice the default) while "
              "the focal plane warms by 8 K with τ 20 s plus a 0.05 K/√s walk, never corrected.",
         scene='file = "builtin:office"', speed="medium", base=ORBIT, handheld=HANDHELD_ORBIT, duration_s=4.0,
-        fpn=STRONG_FPN, sensor={"start_k": 296.0, "warmup_k": 8.0, "warmup_time_constant_s": 20.0,
-                                "random_walk_k_per_sqrt_s": 0.05}, nuc=NUC_OFF),
+        fpn=STRONG_FPN, sensor=WARMUP_SENSOR, nuc=NUC_OFF),
     "fpn-warmup-xyz-slow": dict(
         brief="desk xyz; strong FPN while warming 1.5 K after power-on, no NUC",
         what="Table I's desk-xyz-slow with the warm-up of fpn-warmup-halfsphere-slow: thermal-inertial's strong "
              "FPN while the focal plane warms by 8 K with τ 20 s plus a 0.05 K/√s walk, never corrected.",
         scene='file = "builtin:office"', speed="slow", base=DESK_XYZ, handheld=HANDHELD, duration_s=4.0,
-        fpn=STRONG_FPN, sensor={"start_k": 296.0, "warmup_k": 8.0, "warmup_time_constant_s": 20.0,
-                                "random_walk_k_per_sqrt_s": 0.05}, nuc=NUC_OFF),
+        fpn=STRONG_FPN, sensor=WARMUP_SENSOR, nuc=NUC_OFF),
     # --- outdoor courtyard --------------------------------------------------------------------
     "courtyard-facade-walk": dict(
         issue_figure="6.3 cm",

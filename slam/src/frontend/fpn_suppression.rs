@@ -56,10 +56,8 @@ use crate::frontend::imgproc::Image;
 /// FPN suppression parameters (`[preprocess.fpn]`, `preprocess.fpn.enabled=true` to switch it
 /// on). Off by default, as measured (BENCHMARKS.md, issue 14): on a strong column-stripe
 /// sequence it removes 46× of the FPN edges, but on the generalisation suite's tune half it
-/// makes no scenario's ATE better (within 0.05 cm on the corrected sensor of 2026-12-23). On
-/// that sensor the held-out FPN warm-up orbit's offset FPN makes 65–69 % of its edges and the
-/// suppression rescues its seed 12 (13.0 → 2.5 cm); the default waits for a tune scenario of
-/// that kind.
+/// makes no scenario's ATE better — within 0.12 cm on the corrected sensor, the tune FPN
+/// warm-up orbit included, where it removes 10× of the FPN edges (fifth pass, 2026-12-24).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FpnSuppressionParams {
