@@ -295,6 +295,7 @@ impl FocalPlane {
                 for col in 0..width {
                     let t_read = readout.time_s(col, row);
                     let n = steps[row * width + col].max(1);
+                    let refine = fine_steps.div_ceil(n);
                     let mut t0 = t_start;
                     for j in 1..=n {
                         let t1 = step_time(t_first_s, t_end_s, j, n);
@@ -308,7 +309,6 @@ impl FocalPlane {
                             let respond = |pieces: &[Segment]| {
                                 (forced_response(pieces, t1, tau), if read { forced_response(pieces, t_read, tau) } else { 0.0 })
                             };
-                            let refine = fine_steps.div_ceil(n);
                             let ((at_end, at_t_read), step_probes) = if old.surface != new.surface && refine > 1 {
                                 let (pieces, step_probes) = refined_history(old, new, t0, t1, refine, probe);
                                 (respond(&pieces), step_probes)

@@ -81,15 +81,15 @@ fn point_motion(
     cameras_from_world: &[Pose],
 ) -> Option<PointMotion> {
     let depth_m = f64::from(depth_m);
+    // The surface point in the world; a miss is a direction at infinity, moved by rotation only.
+    let seen = (depth_m.is_finite() && depth_m > 0.0).then(|| snapshot * nalgebra::Point3::from(ray * (depth_m / ray.z)));
+    let direction_in_world = snapshot.rotation * ray;
     let mut previous: Option<(f64, f64)> = None;
     let mut motion = PointMotion { largest_segment_px: 0.0, path_px: 0.0 };
     for camera_from_world in cameras_from_world {
-        let point_in_camera = if depth_m.is_finite() && depth_m > 0.0 {
-            let point_in_world = snapshot * nalgebra::Point3::from(ray * (depth_m / ray.z));
-            (camera_from_world * point_in_world).coords
-        } else {
-            // A miss: a direction at infinity, moved by rotation only.
-            camera_from_world.rotation * (snapshot.rotation * ray)
+        let point_in_camera = match seen {
+            Some(point_in_world) => (camera_from_world * point_in_world).coords,
+            None => camera_from_world.rotation * direction_in_world,
         };
         let pixel = camera.project(&point_in_camera)?;
         if let Some(p) = previous {
