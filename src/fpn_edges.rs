@@ -42,7 +42,7 @@ use isotherm_sequence::layout::GT_FPN_DIR;
 use isotherm_sequence::Sequence;
 use isotherm_slam::frontend::fpn_suppression::{suppress, FpnSuppressionParams};
 use isotherm_slam::frontend::ge_klt::{adapted_canny, match_edges, median_gradient_l1, EdgeImage, GeKltParams, NearestEdge};
-use isotherm_slam::frontend::imgproc::canny::{canny_from_sobel, edge_points, sobel};
+use isotherm_slam::frontend::imgproc::canny::{canny_from_sobel, edge_points, sobel, CannyParams};
 use isotherm_slam::frontend::preprocess::{preprocess, sensor_to_pinhole, Counts, PreprocessParams};
 use isotherm_slam::frontend::undistort::Undistorter;
 use serde::Serialize;
@@ -253,10 +253,13 @@ pub fn measure(
         let clean = Counts { width: w, height: h, data: raw.data.iter().zip(&fpn.data).map(|(&v, &o)| f32::from(v) - o).collect() };
         let observed = EdgeImage::new(front_end(&raw_counts, preprocess_params), ge_klt);
         // The references' edges as the front end finds them: thresholds adapted to each image's
-        // own noise (`ge_klt.noise_factor`), as the observed image's are.
+        // own noise (`ge_klt.noise_factor`), as the observed image's are, and lowered by the
+        // same factor as the observed image's on a sparse view (`ge_klt.min_edge_fraction`).
         let canny = |image: &isotherm_slam::frontend::imgproc::Gray8| {
             let s = sobel(image);
-            edge_points(&canny_from_sobel(&s, &adapted_canny(ge_klt, median_gradient_l1(&s))))
+            let adapted = adapted_canny(ge_klt, median_gradient_l1(&s));
+            let lowered = CannyParams { low: adapted.low * observed.lowering, high: adapted.high * observed.lowering };
+            edge_points(&canny_from_sobel(&s, &lowered))
         };
         let reference = front_end(&clean, preprocess_params);
         let unsuppressed = if preprocess_params.fpn.enabled { front_end(&clean, &scene_params) } else { reference.clone() };

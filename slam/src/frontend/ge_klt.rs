@@ -19,6 +19,19 @@
 //! clamp(k · median / high, 1, `noise_max_scale`): unchanged where the median is low, raised
 //! above the noise where it is not, so a low-contrast view gives its few real edges (a facade's
 //! window outlines) instead of thousands of noise edges that outvote them.
+//!
+//! **Sparse views lower them** (not in the paper; `min_edge_fraction`, 0 switches it off). The
+//! opposite failure: a view of few, faint outlines — a facade seen obliquely whose door and
+//! window panels step by 15 grey levels over 4 px (L1 Sobel ≈ 30 against the paper's high
+//! threshold of 150), or a shaded wall whose only strong edge is the wall–ground line along
+//! the walk. At the paper's thresholds such a view keeps only the one or two lines that run
+//! along the motion, and the motion along them is free. When the observed image has fewer than
+//! `min_edge_fraction` of its pixels on edges, both thresholds are lowered in steps of
+//! `lowering_step` until it has, but never below the noise rule's own level (high ≥ k · the
+//! median L1 gradient) nor below `min_threshold_scale`: the strongest structure present comes
+//! first, and a view whose only texture is under the noise (the shaded wall) keeps its few
+//! real edges instead of thousands of noise edges. The render is
+//! matched with its own thresholds times the same factor, so both images keep the same edges.
 
 use crate::frontend::imgproc::canny::{canny_from_sobel, gradient_normals, sobel, CannyParams, Sobel};
 use crate::frontend::imgproc::klt::{track, KltParams, Pyramid};
@@ -52,6 +65,17 @@ pub struct GeKltParams {
     /// (95 % of them found again in the next frame) and the cap keeps enough of them; the
     /// facades need 2.4×.
     pub noise_max_scale: f64,
+    /// Below this fraction of edge pixels the observed image's thresholds are lowered (0: off).
+    /// 0.008 as measured on the generalisation suite's tune half (BENCHMARKS.md, issue 14,
+    /// sixth pass): every view that tracks has ≥ 0.87 % of its pixels on edges (714 of a
+    /// 320×256 frame; the desk, room and NUC views 1–5 %), the two courtyard facades that do
+    /// not 0.2–0.8 %.
+    pub min_edge_fraction: f64,
+    /// Each lowering multiplies both thresholds by this.
+    pub lowering_step: f64,
+    /// The thresholds are lowered at most to this times the noise-adapted ones (and never below
+    /// `noise_factor` × the median L1 gradient).
+    pub min_threshold_scale: f64,
 }
 
 impl Default for GeKltParams {
@@ -64,6 +88,9 @@ impl Default for GeKltParams {
             max_points: 600,
             noise_factor: 4.0,
             noise_max_scale: 2.5,
+            min_edge_fraction: 0.008,
+            lowering_step: 0.75,
+            min_threshold_scale: 0.1,
         }
     }
 }
@@ -105,20 +132,46 @@ pub struct EdgeImage {
     pub pyramid: Pyramid,
     /// The median L1 Sobel magnitude (the noise gauge).
     pub median_gradient: f64,
-    /// The Canny thresholds used (the configured ones, or raised above the noise).
+    /// The Canny thresholds used (the configured ones, raised above the noise, or lowered on a
+    /// sparse view).
     pub canny: CannyParams,
+    /// The factor by which the thresholds were lowered (1: not lowered).
+    pub lowering: f64,
+}
+
+fn scaled(canny: CannyParams, factor: f64) -> CannyParams {
+    CannyParams { low: canny.low * factor, high: canny.high * factor }
 }
 
 impl EdgeImage {
-    /// Extracts the features of `image`.
+    /// Extracts the features of an observed image: noise-adapted thresholds, lowered while the
+    /// view has fewer than `min_edge_fraction` of its pixels on edges.
     pub fn new(image: Gray8, params: &GeKltParams) -> Self {
         let s = sobel(&image);
         let median_gradient = median_gradient_l1(&s);
-        let canny = adapted_canny(params, median_gradient);
-        let edge_map = canny_from_sobel(&s, &canny);
-        let edges = crate::frontend::imgproc::canny::edge_points(&edge_map);
+        let adapted = adapted_canny(params, median_gradient);
+        let target = params.min_edge_fraction * (image.width * image.height) as f64;
+        let step = params.lowering_step.clamp(0.05, 0.99);
+        let floor = params.min_threshold_scale.max(params.noise_factor * median_gradient / adapted.high.max(1.0));
+        let mut lowering = 1.0;
+        let mut edges = crate::frontend::imgproc::canny::edge_points(&canny_from_sobel(&s, &adapted));
+        while (edges.len() as f64) < target && lowering * step >= floor {
+            lowering *= step;
+            edges = crate::frontend::imgproc::canny::edge_points(&canny_from_sobel(&s, &scaled(adapted, lowering)));
+        }
         let pyramid = Pyramid::new(&image, params.klt.max_level);
-        Self { image, edges, normals: gradient_normals(&s), pyramid, median_gradient, canny }
+        Self { image, edges, normals: gradient_normals(&s), pyramid, median_gradient, canny: scaled(adapted, lowering), lowering }
+    }
+
+    /// Extracts the features of a render whose observed image was lowered by `lowering`
+    /// ([`EdgeImage::lowering`]): its own noise-adapted thresholds times that factor.
+    pub fn with_lowering(image: Gray8, params: &GeKltParams, lowering: f64) -> Self {
+        let s = sobel(&image);
+        let median_gradient = median_gradient_l1(&s);
+        let canny = scaled(adapted_canny(params, median_gradient), lowering);
+        let edges = crate::frontend::imgproc::canny::edge_points(&canny_from_sobel(&s, &canny));
+        let pyramid = Pyramid::new(&image, params.klt.max_level);
+        Self { image, edges, normals: gradient_normals(&s), pyramid, median_gradient, canny, lowering }
     }
 }
 
@@ -417,5 +470,47 @@ mod tests {
         let textured = EdgeImage::new(noisy(squares, 25.0), &params);
         let on_outline = textured.edges.iter().filter(|&&[x, y]| x % 20 <= 1 || x % 20 >= 19 || y % 20 <= 1 || y % 20 >= 19).count();
         assert!(on_outline * 10 >= textured.edges.len() * 9 && on_outline > 1500, "{on_outline} of {}", textured.edges.len());
+    }
+
+    #[test]
+    fn a_sparse_view_lowers_the_thresholds_to_its_faint_outlines_and_no_further() {
+        let params = GeKltParams::default();
+        let pixels = 160 * 128;
+        // A panel 16 grey levels darker than the wall, its outline a 4 px ramp (L1 Sobel ≈ 32,
+        // under the paper's high threshold of 150), with faint noise.
+        let ramp = |d: f32| (d / 4.0).clamp(0.0, 1.0);
+        let panel = |x: usize, y: usize| {
+            let inside = ramp(x as f32 - 40.0).min(ramp(110.0 - x as f32)).min(ramp(y as f32 - 30.0)).min(ramp(100.0 - y as f32));
+            150.0 - 16.0 * inside
+        };
+        let fixed = EdgeImage::new(noisy(panel, 1.0), &GeKltParams { min_edge_fraction: 0.0, ..params });
+        assert!(fixed.edges.is_empty() && fixed.lowering == 1.0, "{} edges", fixed.edges.len());
+        let lowered = EdgeImage::new(noisy(panel, 1.0), &params);
+        assert!(lowered.lowering < 0.5 && lowered.canny.high < 60.0, "{:?}", lowered.canny);
+        assert!(lowered.edges.len() as f64 >= params.min_edge_fraction * pixels as f64, "{}", lowered.edges.len());
+        let on_outline = lowered
+            .edges
+            .iter()
+            .filter(|&&[x, y]| (36..=114).contains(&x) && (26..=104).contains(&y) && !((46..=104).contains(&x) && (36..=94).contains(&y)))
+            .count();
+        assert_eq!(on_outline, lowered.edges.len(), "edges off the outline");
+        // The render of the same view with the observed image's factor finds the same edges.
+        let render = EdgeImage::with_lowering(noisy(panel, 1.0), &params, lowered.lowering);
+        assert_eq!(render.edges, lowered.edges);
+        // A textured view is not lowered.
+        let squares = |x: usize, y: usize| if (x / 20 + y / 20).is_multiple_of(2) { 60.0 } else { 190.0 };
+        assert_eq!(EdgeImage::new(noisy(squares, 3.0), &params).lowering, 1.0);
+        // A view of noise alone is lowered no further than k × its median gradient: it keeps
+        // far fewer edges than thresholds at the floor scale would give it.
+        let blank = |_: usize, _: usize| 128.0;
+        let noise = EdgeImage::new(noisy(blank, 6.0), &params);
+        assert!(
+            noise.canny.high >= params.noise_factor * noise.median_gradient * params.lowering_step,
+            "{:?} {}",
+            noise.canny,
+            noise.median_gradient
+        );
+        let floor = EdgeImage::with_lowering(noisy(blank, 6.0), &params, params.min_threshold_scale);
+        assert!(noise.edges.len() * 10 < floor.edges.len(), "{} vs {}", noise.edges.len(), floor.edges.len());
     }
 }

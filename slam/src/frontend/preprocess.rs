@@ -11,10 +11,12 @@
 //! the dead and hot pixels every uncooled sensor has do not set the scale; with
 //! `clip_fraction = 0` this is exactly Eq. 5.
 //!
-//! Before all of this, on the sensor grid, [`sensor_to_pinhole`] suppresses stripe FPN
+//! Before all of this, on the sensor grid, [`sensor_to_pinhole`] replaces defective pixels
+//! ([`crate::frontend::defective_pixels`], `PreprocessParams::defects`), suppresses stripe FPN
 //! ([`crate::frontend::fpn_suppression`], `PreprocessParams::fpn`) and undistorts; [`preprocess`]
 //! itself is steps 1–4 on the undistorted counts.
 
+use crate::frontend::defective_pixels::{replace, DefectParams};
 use crate::frontend::fpn_suppression::{suppress, FpnSuppressionParams};
 use crate::frontend::imgproc::bilateral::{bilateral, BilateralParams};
 use crate::frontend::imgproc::clahe::{clahe, ClaheParams};
@@ -48,6 +50,9 @@ pub struct PreprocessParams {
     /// Stripe FPN suppression on the sensor grid, before undistortion ([`sensor_to_pinhole`];
     /// not part of [`preprocess`]).
     pub fpn: FpnSuppressionParams,
+    /// Dead- and hot-pixel replacement on the sensor grid, before the stripe suppression
+    /// ([`sensor_to_pinhole`]; not part of [`preprocess`]).
+    pub defects: DefectParams,
 }
 
 impl Default for PreprocessParams {
@@ -58,6 +63,7 @@ impl Default for PreprocessParams {
             clahe: Some(ClaheParams::default()),
             bilateral: Some(BilateralParams::default()),
             fpn: FpnSuppressionParams::default(),
+            defects: DefectParams::default(),
         }
     }
 }
@@ -99,11 +105,11 @@ pub fn robust_range(values: &[f64], q: f64) -> (f64, f64) {
 /// Raw counts (possibly resampled, so not integers).
 pub type Counts = Image<f32>;
 
-/// Raw counts of the sensor grid → FPN-suppressed (`params.fpn`), undistorted counts of the
-/// pinhole grid: what [`preprocess`] takes. (Stripes are removed before undistortion, where
-/// each is still one column.)
+/// Raw counts of the sensor grid → defect-replaced (`params.defects`), FPN-suppressed
+/// (`params.fpn`), undistorted counts of the pinhole grid: what [`preprocess`] takes. (Defects
+/// and stripes are removed before undistortion, where each is still one pixel or one column.)
 pub fn sensor_to_pinhole(raw: &Counts, undistorter: &Undistorter, params: &PreprocessParams) -> Counts {
-    undistorter.bilinear(&suppress(raw, &params.fpn))
+    undistorter.bilinear(&suppress(&replace(raw, &params.defects), &params.fpn))
 }
 
 /// The 8-bit image after rescaling (steps 1–3), before CLAHE.

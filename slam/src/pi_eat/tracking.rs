@@ -466,7 +466,7 @@ pub fn track(
         let render = renderer.render(map, &view0)?;
         result.timing.render_ms += ms(t);
         let t = Instant::now();
-        let mut rendered = EdgeImage::new(render_to_u8(&render), ge);
+        let mut rendered = EdgeImage::with_lowering(render_to_u8(&render), ge, frame.edges.lowering);
         // Edges where the map ends (rendered content against empty space) are not scene edges.
         rendered.edges.retain(|&[x, y]| opaque_around(&render, x, y, params.min_opacity));
         result.timing.features_ms += ms(t);
