@@ -42,7 +42,7 @@ use isotherm_sequence::layout::GT_FPN_DIR;
 use isotherm_sequence::Sequence;
 use isotherm_slam::frontend::fpn_suppression::{suppress, FpnSuppressionParams};
 use isotherm_slam::frontend::ge_klt::{adapted_canny, match_edges, median_gradient_l1, EdgeImage, GeKltParams, NearestEdge};
-use isotherm_slam::frontend::imgproc::canny::{canny_from_sobel, edge_points, sobel, CannyParams};
+use isotherm_slam::frontend::imgproc::canny::{canny_from_sobel, edge_points, sobel};
 use isotherm_slam::frontend::preprocess::{preprocess, sensor_to_pinhole, Counts, PreprocessParams};
 use isotherm_slam::frontend::undistort::Undistorter;
 use serde::Serialize;
@@ -257,9 +257,7 @@ pub fn measure(
         // same factor as the observed image's on a sparse view (`ge_klt.min_edge_fraction`).
         let canny = |image: &isotherm_slam::frontend::imgproc::Gray8| {
             let s = sobel(image);
-            let adapted = adapted_canny(ge_klt, median_gradient_l1(&s));
-            let lowered = CannyParams { low: adapted.low * observed.lowering, high: adapted.high * observed.lowering };
-            edge_points(&canny_from_sobel(&s, &lowered))
+            edge_points(&canny_from_sobel(&s, &adapted_canny(ge_klt, median_gradient_l1(&s)).scaled(observed.lowering)))
         };
         let reference = front_end(&clean, preprocess_params);
         let unsuppressed = if preprocess_params.fpn.enabled { front_end(&clean, &scene_params) } else { reference.clone() };

@@ -5,7 +5,7 @@
 //! often do not. Left in, each is a one-pixel spot that does not move with the scene: CLAHE and
 //! the bilateral filter keep it, Canny rings it with edges, and GE-KLT matches those at zero
 //! image motion. Where the scene has little texture of its own (a facade at air temperature,
-//! whose only edge is the wall–ground line along the walk) the five or six spots of a 320×256
+//! whose only edge is the wall–ground line along the walk) the handful of spots of a 320×256
 //! frame are the only features that constrain motion along the wall, and they hold the
 //! estimate still while the camera walks 2.6 m (BENCHMARKS.md, issue 14, sixth pass).
 //!

@@ -30,8 +30,8 @@
 //! `lowering_step` until it has, but never below the noise rule's own level (high ≥ k · the
 //! median L1 gradient) nor below `min_threshold_scale`: the strongest structure present comes
 //! first, and a view whose only texture is under the noise (the shaded wall) keeps its few
-//! real edges instead of thousands of noise edges. The render is
-//! matched with its own thresholds times the same factor, so both images keep the same edges.
+//! real edges instead of thousands of noise edges. The render is matched with its own
+//! thresholds times the same factor, so both images keep the same edges.
 
 use crate::frontend::imgproc::canny::{canny_from_sobel, gradient_normals, sobel, CannyParams, Sobel};
 use crate::frontend::imgproc::klt::{track, KltParams, Pyramid};
@@ -139,8 +139,9 @@ pub struct EdgeImage {
     pub lowering: f64,
 }
 
-fn scaled(canny: CannyParams, factor: f64) -> CannyParams {
-    CannyParams { low: canny.low * factor, high: canny.high * factor }
+/// The Canny edge pixels of an image with Sobel derivatives `s` at thresholds `canny`.
+fn edges_at(s: &Sobel, canny: &CannyParams) -> Vec<[usize; 2]> {
+    crate::frontend::imgproc::canny::edge_points(&canny_from_sobel(s, canny))
 }
 
 impl EdgeImage {
@@ -154,13 +155,12 @@ impl EdgeImage {
         let step = params.lowering_step.clamp(0.05, 0.99);
         let floor = params.min_threshold_scale.max(params.noise_factor * median_gradient / adapted.high.max(1.0));
         let mut lowering = 1.0;
-        let mut edges = crate::frontend::imgproc::canny::edge_points(&canny_from_sobel(&s, &adapted));
+        let mut edges = edges_at(&s, &adapted);
         while (edges.len() as f64) < target && lowering * step >= floor {
             lowering *= step;
-            edges = crate::frontend::imgproc::canny::edge_points(&canny_from_sobel(&s, &scaled(adapted, lowering)));
+            edges = edges_at(&s, &adapted.scaled(lowering));
         }
-        let pyramid = Pyramid::new(&image, params.klt.max_level);
-        Self { image, edges, normals: gradient_normals(&s), pyramid, median_gradient, canny: scaled(adapted, lowering), lowering }
+        Self::assemble(image, s, median_gradient, adapted.scaled(lowering), lowering, edges, params)
     }
 
     /// Extracts the features of a render whose observed image was lowered by `lowering`
@@ -168,8 +168,20 @@ impl EdgeImage {
     pub fn with_lowering(image: Gray8, params: &GeKltParams, lowering: f64) -> Self {
         let s = sobel(&image);
         let median_gradient = median_gradient_l1(&s);
-        let canny = scaled(adapted_canny(params, median_gradient), lowering);
-        let edges = crate::frontend::imgproc::canny::edge_points(&canny_from_sobel(&s, &canny));
+        let canny = adapted_canny(params, median_gradient).scaled(lowering);
+        let edges = edges_at(&s, &canny);
+        Self::assemble(image, s, median_gradient, canny, lowering, edges, params)
+    }
+
+    fn assemble(
+        image: Gray8,
+        s: Sobel,
+        median_gradient: f64,
+        canny: CannyParams,
+        lowering: f64,
+        edges: Vec<[usize; 2]>,
+        params: &GeKltParams,
+    ) -> Self {
         let pyramid = Pyramid::new(&image, params.klt.max_level);
         Self { image, edges, normals: gradient_normals(&s), pyramid, median_gradient, canny, lowering }
     }

@@ -109,7 +109,9 @@ pub type Counts = Image<f32>;
 /// (`params.fpn`), undistorted counts of the pinhole grid: what [`preprocess`] takes. (Defects
 /// and stripes are removed before undistortion, where each is still one pixel or one column.)
 pub fn sensor_to_pinhole(raw: &Counts, undistorter: &Undistorter, params: &PreprocessParams) -> Counts {
-    undistorter.bilinear(&suppress(&replace(raw, &params.defects), &params.fpn))
+    // The replacement copies the frame, so it is skipped (not run as a copy) when off.
+    let replaced = params.defects.enabled.then(|| replace(raw, &params.defects));
+    undistorter.bilinear(&suppress(replaced.as_ref().unwrap_or(raw), &params.fpn))
 }
 
 /// The 8-bit image after rescaling (steps 1–3), before CLAHE.

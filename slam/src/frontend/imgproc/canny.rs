@@ -28,6 +28,13 @@ impl Default for CannyParams {
     }
 }
 
+impl CannyParams {
+    /// Both thresholds multiplied by `factor`.
+    pub fn scaled(self, factor: f64) -> Self {
+        Self { low: self.low * factor, high: self.high * factor }
+    }
+}
+
 /// Integer Sobel derivatives.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sobel {
