@@ -8,8 +8,8 @@
 //!
 //! The ablation baseline ([`Rescaling::MinMaxCounts`]) applies step 3 to the counts directly.
 //! L_min and L_max are taken at the `clip_fraction` and 1 − `clip_fraction` quantiles so that
-//! the dead and hot pixels every uncooled sensor has do not set the scale; with
-//! `clip_fraction = 0` this is exactly Eq. 5.
+//! neither the dead and hot pixels every uncooled sensor has nor a small hot or cold object
+//! sets the scale (it saturates instead); with `clip_fraction = 0` this is exactly Eq. 5.
 //!
 //! Before all of this, on the sensor grid, [`sensor_to_pinhole`] replaces defective pixels
 //! ([`crate::frontend::defective_pixels`], `PreprocessParams::defects`), suppresses stripe FPN
@@ -41,7 +41,13 @@ pub enum Rescaling {
 pub struct PreprocessParams {
     /// The rescaling.
     pub rescaling: Rescaling,
-    /// Fraction of pixels ignored at each end when taking the min and max.
+    /// Fraction of pixels ignored at each end when taking the min and max. 0.01 as measured
+    /// (BENCHMARKS.md, issue 14, sixth pass): at 1e-3 a 330 K object covering 0.3 % of the
+    /// fast half-sphere's view moves L_max from 307 to 328 K within two frames, the rest of the
+    /// image loses two thirds of its grey levels, KLT loses 548 of 583 render edge points
+    /// against the map's earlier contrast, and 4 frames are lost (1.65 cm); at 0.01 none are
+    /// (1.05 cm), with the other originals and the tune half within −0.15 … +0.11 cm (the
+    /// failing shaded facade 76.6 → 77.3 cm).
     pub clip_fraction: f64,
     /// CLAHE (None: skipped).
     pub clahe: Option<ClaheParams>,
@@ -59,7 +65,7 @@ impl Default for PreprocessParams {
     fn default() -> Self {
         Self {
             rescaling: Rescaling::StefanBoltzmann,
-            clip_fraction: 1e-3,
+            clip_fraction: 0.01,
             clahe: Some(ClaheParams::default()),
             bilateral: Some(BilateralParams::default()),
             fpn: FpnSuppressionParams::default(),
