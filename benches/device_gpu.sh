@@ -51,6 +51,10 @@ trgs() {
         --no-ground-truth-images --force >> "$OUT/generate.txt" 2>&1
     timeout 120 "$B" bench-slam /tmp/seq-ti --system trgs --backend wgpu --runs 1 --set max_frames=60 \
         > "$OUT/slam_trgs_wgpu.md" 2>&1
+    # The CPU backend on the same machine and frames (2 threads, as the CPU goals), the
+    # baseline of the ratio.
+    timeout 150 "$B" --threads 2 bench-slam /tmp/seq-ti --system trgs --backend cpu --runs 1 --set max_frames=60 \
+        > "$OUT/slam_trgs_cpu.md" 2>&1
 }
 
 all() {

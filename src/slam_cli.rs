@@ -1,7 +1,8 @@
 //! `isotherm slam`: runs PI-EAT-SLAM (or TRGS-SLAM: [`crate::trgs_cli`]) on a sequence folder or a ROS 2 bag and writes its outputs atomically
 //! (a staging folder renamed into place when complete):
 //!
-//! - `trajectory.tum`: world_from_camera at every tracked frame (NUC freezes skipped);
+//! - `trajectory.tum`: world_from_camera at every tracked frame (NUC freezes and lost frames
+//!   skipped; `frames.csv` lists the lost ones);
 //! - `keyframes.tum`: world_from_camera at the keyframes;
 //! - `map.ply`: the final Gaussian map (3DGS layout);
 //! - `renders/NNNNNN.exr`: the final map rendered at non-keyframe frames, in [0, 1];

@@ -219,3 +219,47 @@ fn tracking_predicts_across_a_half_second_nuc_freeze() {
     let ate = ate_rmse_m(&seq, &out.join("trajectory.tum"));
     assert!(ate <= 0.04, "ATE {ate} m across the freeze");
 }
+
+/// Frames whose image carries nothing to track (here overwritten with uniform counts) are
+/// lost, flagged in frames.csv, and left out of trajectory.tum: a scorer sees the gap instead
+/// of the held pose. Tracking resumes after them.
+#[test]
+fn lost_frames_are_flagged_and_left_out_of_the_trajectory() {
+    let dir = TempDir::new("slam-lost");
+    let scenario = dir.write("scenario.toml", &desk_shake_scenario("slam-lost", 0.5, [160, 128]));
+    let seq = dir.path().join("seq");
+    let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq), "--no-rosbag", "--no-ground-truth-images"]);
+    assert!(ok, "{err}");
+    let blank = [7, 8];
+    for i in blank {
+        let path = seq.join(format!("cam0/raw/{i:06}.png"));
+        let mut image = isotherm_sequence::image_io::read_png16(&path).unwrap();
+        image.data.iter_mut().for_each(|v| *v = 8000);
+        isotherm_sequence::image_io::write_png16(&path, &image).unwrap();
+    }
+    let out = dir.path().join("out");
+    let (ok, summary, err) = isotherm(&["slam", s(&seq), "--out", s(&out)]);
+    assert!(ok, "{err}");
+    assert!(summary.contains("15 frames") && summary.contains("2 lost"), "{summary}");
+    let log = std::fs::read_to_string(out.join("frames.csv")).unwrap();
+    let lost: Vec<usize> =
+        log.lines().skip(1).map(|l| l.split(',').collect::<Vec<_>>()).filter(|f| f[5] == "1").map(|f| f[0].parse().unwrap()).collect();
+    assert_eq!(lost, blank, "{log}");
+    let frame_times: Vec<String> = std::fs::read_to_string(seq.join("cam0/frames.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().to_string())
+        .collect();
+    let trajectory = std::fs::read_to_string(out.join("trajectory.tum")).unwrap();
+    let stamps: Vec<f64> =
+        trajectory.lines().filter(|l| !l.starts_with('#')).map(|l| l.split_whitespace().next().unwrap().parse().unwrap()).collect();
+    assert_eq!(stamps.len(), 13, "{trajectory}");
+    for (i, t_ns) in frame_times.iter().enumerate() {
+        let t_s = t_ns.parse::<f64>().unwrap() * 1e-9;
+        let present = stamps.iter().any(|s| (s - t_s).abs() < 1e-6);
+        assert_eq!(present, !blank.contains(&i), "frame {i} at {t_s} s");
+    }
+    let ate = ate_rmse_m(&seq, &out.join("trajectory.tum"));
+    assert!(ate <= 0.02, "ATE {ate} m of the tracked frames");
+}

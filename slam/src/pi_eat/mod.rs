@@ -341,6 +341,10 @@ impl System for PiEatSlam {
             self.output.renders.push(FrameRender { frame_index: request.frame_index, image });
         }
         self.finish_timing();
+        // A lost frame's pose is the held previous one, no estimate: the trajectory omits it
+        // (frames.csv lists it), so a scorer sees the gap instead of a pose that looks tracked.
+        let trajectory = std::mem::take(&mut self.output.trajectory);
+        self.output.trajectory = trajectory.into_iter().zip(&self.frames).filter(|(_, f)| !f.lost).map(|(p, _)| p).collect();
         let state = std::mem::take(&mut self.mapper.state);
         self.output.map = state.map;
         Ok(PiEatOutput { common: self.output, frames: self.frames, timing: self.timing, rendering_modules: state.modules })
