@@ -128,11 +128,11 @@ pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
 }
 
 fn frames_csv(output: &PiEatOutput) -> String {
-    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians,gap_frames,edges,median_gradient,canny_high,depth_conditioning,edge_repeatability\n");
+    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians,gap_frames,edges,median_gradient,canny_high,depth_conditioning,edge_repeatability,translation_sigma_m,rotation_sigma_deg\n");
     for f in &output.frames {
         let _ = writeln!(
             text,
-            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{},{:.2},{},{},{:.1},{:.4},{:.3}",
+            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{},{:.2},{},{},{:.1},{:.4},{:.3},{:.3e},{:.3e}",
             f.frame,
             f.timestamp_ns,
             f.inliers,
@@ -150,7 +150,9 @@ fn frames_csv(output: &PiEatOutput) -> String {
             f.median_gradient,
             f.canny_high,
             f.depth_conditioning,
-            f.edge_repeatability
+            f.edge_repeatability,
+            f.translation_sigma_m,
+            f.rotation_sigma_deg
         );
     }
     text

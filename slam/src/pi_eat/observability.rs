@@ -17,6 +17,16 @@
 //!   edges under a correct estimate, the edge density's chance level (≈ 9 × density for 1 px)
 //!   for noise edges whatever the estimate.
 //!
+//! - **The pose's own uncertainty.** [`pose_sigma`] inverts the Fisher information of the
+//!   last Gauss–Newton step's residuals (edges at 1 px, depth at 1 cm, Huber weights as in the
+//!   solve) and reports the largest standard deviation of the camera position (the marginal
+//!   translation block, so a rotation that mimics a translation counts) and of its rotation.
+//!   A direction that no residual constrains comes out metres wide, whatever the inlier count.
+//!   Measured (BENCHMARKS.md, issue 14, seventh pass): 0.9–1.7 mm and 0.012–0.025° on every frame
+//!   of the sunlit, shaded and oblique facades and the blank room alike — the shaded facade's
+//!   noise edges and the sensor's static defects constrain every direction *formally*, so σ
+//!   does not flag it: it says what the residuals determine, not whether they are right.
+//!
 //! A frame that is both depth-degenerate and edge-unrepeatable has a direction that nothing
 //! constrains (the shaded courtyard facade of `scenarios/thermal-depth-wide/`); today's lost
 //! rule (too few inliers) does not see it. These numbers are in `frames.csv` so that a rule
@@ -26,7 +36,41 @@ use crate::frontend::ge_klt::NearestEdge;
 use crate::frontend::MIN_VALID_DEPTH_M;
 use crate::raster::camera::Intrinsics;
 use isotherm_sequence::Pose;
-use nalgebra::{Matrix3, Point3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Point3, Vector3};
+
+/// The largest standard deviations of a tracked pose (`frames.csv`: `translation_sigma_m`,
+/// `rotation_sigma_deg`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseSigma {
+    /// Of the camera position, m (largest eigenvalue of the marginal covariance, square-rooted).
+    pub translation_m: f64,
+    /// Of the rotation, degrees.
+    pub rotation_deg: f64,
+}
+
+impl PoseSigma {
+    /// No residual at all.
+    pub const UNDETERMINED: Self = Self { translation_m: f64::INFINITY, rotation_deg: f64::INFINITY };
+}
+
+/// The pose's largest standard deviations from the Fisher information `info` of the left
+/// perturbation δ = (ρ, φ) of camera_from_world (ρ: the points' shift in the camera frame, the
+/// camera's displacement with the sign flipped; φ: rotation about the camera centre). A
+/// singular information gives infinity.
+pub fn pose_sigma(info: &Matrix6<f64>) -> PoseSigma {
+    // A ridge 1e-12 of the trace keeps the inverse finite in floating point without hiding a
+    // free direction: on real frames (trace 1e6–1e9) that one comes out 30 m wide or more.
+    let trace = info.trace();
+    if !(trace > 0.0) {
+        return PoseSigma::UNDETERMINED;
+    }
+    let Some(covariance) = (info + Matrix6::identity() * 1e-12 * trace).try_inverse() else { return PoseSigma::UNDETERMINED };
+    let largest = |block: Matrix3<f64>| block.symmetric_eigenvalues().max().max(0.0).sqrt();
+    PoseSigma {
+        translation_m: largest(covariance.fixed_view::<3, 3>(0, 0).into_owned()),
+        rotation_deg: largest(covariance.fixed_view::<3, 3>(3, 3).into_owned()).to_degrees(),
+    }
+}
 
 /// A frame's edge pixels with valid depth, back-projected into its camera frame.
 #[derive(Debug, Clone, Default)]
@@ -161,6 +205,27 @@ pub fn depth_conditioning(k: &Intrinsics, depth_m: &[f32]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pose_sigma_is_the_marginal_standard_deviation() {
+        // Independent directions: σ = 1/√information.
+        let info = Matrix6::from_diagonal(&nalgebra::Vector6::new(1e4, 4e4, 1e6, 1e2, 1e4, 1e4));
+        let s = pose_sigma(&info);
+        assert!((s.translation_m - 0.01).abs() < 1e-8, "{s:?}");
+        assert!((s.rotation_deg - 0.1f64.to_degrees()).abs() < 1e-6, "{s:?}");
+        // A rotation that can mimic the x translation: both well determined alone, their
+        // difference not; the marginal translation σ grows with the correlation.
+        let mut coupled = Matrix6::from_diagonal(&nalgebra::Vector6::new(1e4, 1e4, 1e4, 1e4, 1e4, 1e4));
+        coupled[(0, 4)] = 0.99e4;
+        coupled[(4, 0)] = 0.99e4;
+        let c = pose_sigma(&coupled);
+        assert!((c.translation_m - 0.01 / (1.0f64 - 0.99 * 0.99).sqrt()).abs() < 1e-6, "{c:?}");
+        // A free direction (no information about z): metres wide, not a number like the others.
+        let mut free = info;
+        free[(2, 2)] = 0.0;
+        assert!(pose_sigma(&free).translation_m > 1e2, "{:?}", pose_sigma(&free));
+        assert_eq!(pose_sigma(&Matrix6::zeros()).translation_m, f64::INFINITY);
+    }
 
     fn intrinsics() -> Intrinsics {
         Intrinsics { fx: 100.0, fy: 100.0, cx: 40.0, cy: 30.0, width: 80, height: 60 }

@@ -46,6 +46,11 @@ pub struct FrameLog {
     /// Share of the previous frame's edges found again under the estimated motion
     /// (`observability::edge_repeatability`; NaN on the first frame).
     pub edge_repeatability: f64,
+    /// The tracked pose's largest position standard deviation, m
+    /// ([`super::observability::pose_sigma`]; infinite when nothing was solved).
+    pub translation_sigma_m: f64,
+    /// … and rotation standard deviation, degrees.
+    pub rotation_sigma_deg: f64,
     /// Time of tracking's stages (every attempt).
     pub track_timing: TrackTiming,
     /// Became a keyframe.
@@ -73,6 +78,8 @@ impl FrameLog {
             canny_high: 0.0,
             depth_conditioning: 0.0,
             edge_repeatability: f64::NAN,
+            translation_sigma_m: f64::INFINITY,
+            rotation_sigma_deg: f64::INFINITY,
             first_inliers: 0,
             track_timing: TrackTiming::default(),
             keyframe: false,

@@ -14,6 +14,7 @@
 //! the previous pose and the keyframes are tried.
 
 use super::gaps;
+use super::observability::PoseSigma;
 use super::outputs::FrameLog;
 use super::photometric::track_photometric;
 use super::tracking::{track, TrackTiming};
@@ -59,22 +60,22 @@ pub(crate) fn track_frame(
     let error: RefCell<Option<SlamError>> = RefCell::new(None);
     let failed = |e: SlamError| {
         error.borrow_mut().get_or_insert(e);
-        (*prediction, 0, 0.0, true, 0)
+        (*prediction, 0, 0.0, true, 0, PoseSigma::UNDETERMINED)
     };
     let attempt = |initial: &Pose| -> Attempt {
-        let (pose, inliers, loss, lost, depth_residuals) = if config.ablation.ge_klt {
+        let (pose, inliers, loss, lost, depth_residuals, sigma) = if config.ablation.ge_klt {
             match track(map, renderer, view, &obs.tracking, initial, &config.tracking, &config.ge_klt) {
                 Ok(r) => {
                     let mut s = spent.get();
                     s += r.timing;
                     spent.set(s);
-                    (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals)
+                    (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals, r.sigma)
                 }
                 Err(e) => failed(e),
             }
         } else {
             match track_photometric(map, renderer, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric) {
-                Ok(r) => (r.camera_from_world, r.pixels, 0.0, r.lost, 0),
+                Ok(r) => (r.camera_from_world, r.pixels, 0.0, r.lost, 0, PoseSigma { translation_m: f64::NAN, rotation_deg: f64::NAN }),
                 Err(e) => failed(e),
             }
         };
@@ -85,7 +86,7 @@ pub(crate) fn track_frame(
             false => 5.0,
         };
         let diverged = !(jump[0] <= allowance * config.tracking.max_jump_m && jump[1] <= allowance * config.tracking.max_jump_deg);
-        Attempt { pose, inliers, loss, depth_residuals, rejected: lost || diverged, jump }
+        Attempt { pose, inliers, loss, depth_residuals, rejected: lost || diverged, jump, sigma }
     };
     let first = attempt(prediction);
     [log.first_jump_m, log.first_jump_deg] = first.jump;
@@ -113,6 +114,7 @@ pub(crate) fn track_frame(
     log.depth_residuals = result.depth_residuals;
     log.ge_klt_loss = result.loss;
     log.lost = result.rejected;
+    [log.translation_sigma_m, log.rotation_sigma_deg] = [result.sigma.translation_m, result.sigma.rotation_deg];
     match error.into_inner() {
         Some(e) => Err(e),
         None => Ok(result.pose),
@@ -196,4 +198,6 @@ struct Attempt {
     rejected: bool,
     /// Distance (m) and angle (degrees) from the start.
     jump: [f64; 2],
+    /// How well the residuals determine the pose.
+    sigma: PoseSigma,
 }

@@ -36,6 +36,7 @@
 //! 2 px (the border of the mapped region is no scene edge), and a rendered edge point takes
 //! the nearest opaque depth within 2 px (an occluding contour belongs to the nearer surface).
 
+use super::observability::{pose_sigma, PoseSigma};
 use crate::error::Result;
 use crate::frontend::ge_klt::{ge_klt_loss, match_edges, EdgeImage, EdgeMatch, GeKltParams, MatchStats, NearestEdge};
 use crate::frontend::imgproc::klt::KltParams;
@@ -213,6 +214,8 @@ pub struct TrackResult {
     pub depth_residuals: usize,
     /// Too few inliers.
     pub lost: bool,
+    /// How well the last solve's residuals determine the pose.
+    pub sigma: PoseSigma,
     /// Time per stage.
     pub timing: TrackTiming,
 }
@@ -329,16 +332,24 @@ struct Normal {
     h: Matrix6<f64>,
     g: Vector6<f64>,
     count: usize,
-    /// Σ w·r²: the (Huber / L1) cost at the linearisation point.
-    cost: f64,
+    /// Σ w_info·J Jᵀ: the Fisher information of the residuals at their nominal noise
+    /// ([`EDGE_SIGMA_PX`], [`DEPTH_SIGMA_M`]; Huber weights on the edges), unscaled by λ and
+    /// the counts, for [`observability::pose_sigma`](super::observability::pose_sigma).
+    info: Matrix6<f64>,
 }
 
+/// The nominal noise of an edge residual in the pose's Fisher information, px.
+pub const EDGE_SIGMA_PX: f64 = 1.0;
+/// The nominal noise of a point-to-plane depth residual in the pose's Fisher information, m.
+pub const DEPTH_SIGMA_M: f64 = 0.01;
+
 impl Normal {
-    fn add(&mut self, j: &Vector6<f64>, r: f64, weight: f64) {
-        self.h += weight * j * j.transpose();
+    fn add(&mut self, j: &Vector6<f64>, r: f64, weight: f64, info_weight: f64) {
+        let jjt = j * j.transpose();
+        self.h += weight * jjt;
         self.g += weight * r * j;
         self.count += 1;
-        self.cost += weight * r * r;
+        self.info += info_weight * jjt;
     }
 }
 
@@ -372,7 +383,7 @@ fn edge_normal(view: &View, points: &[Option<Point3<f64>>], matches: &[EdgeMatch
         let huber = if norm <= params.huber_px { 1.0 } else { params.huber_px / norm };
         for (d, res) in rows {
             let rot = p.coords.cross(&d);
-            n.add(&Vector6::new(d.x, d.y, d.z, rot.x, rot.y, rot.z), res, huber * scale);
+            n.add(&Vector6::new(d.x, d.y, d.z, rot.x, rot.y, rot.z), res, huber * scale, huber / (EDGE_SIGMA_PX * EDGE_SIGMA_PX));
         }
     }
     n
@@ -431,7 +442,7 @@ fn depth_normal(
     let scale = params.lambda_geo / samples.len().max(1) as f64;
     for (j, r) in samples {
         // IRLS for L1: weight 1/|r| (floored at 1 mm).
-        n.add(&j, r, scale / r.abs().max(1e-3));
+        n.add(&j, r, scale / r.abs().max(1e-3), 1.0 / (DEPTH_SIGMA_M * DEPTH_SIGMA_M));
     }
     n
 }
@@ -454,6 +465,7 @@ pub fn track(
         ge_klt_loss: 0.0,
         depth_residuals: 0,
         lost: true,
+        sigma: PoseSigma::UNDETERMINED,
         timing: TrackTiming::default(),
     };
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
@@ -486,6 +498,7 @@ pub fn track(
             let edges = edge_normal(&current, &points, &matches, params);
             let depth = depth_normal(&view0, &pose, &mut surf, &frame.depth_points_in_camera, params);
             count = depth.count;
+            result.sigma = pose_sigma(&(edges.info + depth.info));
             let h = edges.h + depth.h + Matrix6::identity() * 1e-9;
             let g = edges.g + depth.g;
             let Some(mut delta) = h.cholesky().map(|c| -c.solve(&g)) else { break };
