@@ -47,7 +47,8 @@ pub struct FrameLog {
     /// (`observability::edge_repeatability`; NaN on the first frame).
     pub edge_repeatability: f64,
     /// The tracked pose's largest position standard deviation, m
-    /// ([`super::observability::pose_sigma`]; infinite when nothing was solved).
+    /// ([`super::observability::pose_sigma`]; infinite when nothing was solved, NaN for the
+    /// photometric tracking of the ablation).
     pub translation_sigma_m: f64,
     /// … and rotation standard deviation, degrees.
     pub rotation_sigma_deg: f64,
