@@ -49,6 +49,16 @@
 //!    of positions: pose jitter σ_p enters as √6·σ_p/Δ² instead of ≈ σ_p/knot². The equation
 //!    of a window is that of step 5 with hat weights (see `hat_windows`).
 //!
+//! The official code (umautobots/trgs_slam at 07ba901, `trajectory/imu_utils.py`, after
+//! Zuñiga-Noël et al. 2021) differs: the gyroscope bias by Levenberg–Marquardt on preintegrated
+//! rotations; (s, b_a, g) in closed form with |g| = 9.80665 through a Lagrange multiplier (a
+//! degree-6 polynomial), from triplets of keyframes more than 0.5 s apart — second differences
+//! of positions against preintegrated Δv, Δp, so the same low-pass as step 6 — weighted by the
+//! white-noise preintegration covariance (densities × 10) with a b_a prior of precision 1e5, on
+//! every keyframe since the start, re-solved every 10 s. It has no acceptance test: any real root
+//! is taken. Here a solution is refused when its bounds are exceeded, since a scale taken from a
+//! drifting visual trajectory would be applied to map and trajectory (BENCHMARKS.md, TRGS).
+//!
 //! Applying the result ([`WorldAlignment`]): the new world w' has w'_from_w = (s·R_a, 0), R_a the
 //! smallest rotation taking the estimated gravity direction ĝ to (0, 0, −1), so that
 //! R_w'c = R_a·R_wc and p_w' = s·R_a·p_w (origin kept, yaw left as it was). The control points
