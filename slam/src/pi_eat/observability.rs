@@ -51,6 +51,8 @@ pub struct PoseSigma {
 impl PoseSigma {
     /// No residual at all.
     pub const UNDETERMINED: Self = Self { translation_m: f64::INFINITY, rotation_deg: f64::INFINITY };
+    /// Not computed (the photometric tracking of the ablation).
+    pub const NOT_COMPUTED: Self = Self { translation_m: f64::NAN, rotation_deg: f64::NAN };
 }
 
 /// The pose's largest standard deviations from the Fisher information `info` of the left

@@ -75,7 +75,7 @@ pub(crate) fn track_frame(
             }
         } else {
             match track_photometric(map, renderer, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric) {
-                Ok(r) => (r.camera_from_world, r.pixels, 0.0, r.lost, 0, PoseSigma { translation_m: f64::NAN, rotation_deg: f64::NAN }),
+                Ok(r) => (r.camera_from_world, r.pixels, 0.0, r.lost, 0, PoseSigma::NOT_COMPUTED),
                 Err(e) => failed(e),
             }
         };

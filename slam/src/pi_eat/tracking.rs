@@ -492,13 +492,13 @@ pub fn track(
         result.stats = stats;
         result.ge_klt_loss = ge_klt_loss(&matches);
         // Gauss–Newton with a trust region: longer steps than `max_step_m` / `max_step_deg` are shortened.
-        let mut count = 0;
+        let (mut count, mut info) = (0, Matrix6::zeros());
         for _ in 0..params.gauss_newton_iterations {
             let current = View { camera_from_world: pose, ..*view };
             let edges = edge_normal(&current, &points, &matches, params);
             let depth = depth_normal(&view0, &pose, &mut surf, &frame.depth_points_in_camera, params);
             count = depth.count;
-            result.sigma = pose_sigma(&(edges.info + depth.info));
+            info = edges.info + depth.info;
             let h = edges.h + depth.h + Matrix6::identity() * 1e-9;
             let g = edges.g + depth.g;
             let Some(mut delta) = h.cholesky().map(|c| -c.solve(&g)) else { break };
@@ -512,6 +512,8 @@ pub fn track(
             }
         }
         result.depth_residuals = count;
+        // The σ of the last step's residuals, computed once per round rather than per step.
+        result.sigma = pose_sigma(&info);
         result.timing.solve_ms += ms(t);
         let moved = pose * round_start.inverse();
         if moved.translation.vector.norm() < params.round_convergence_m
