@@ -312,6 +312,27 @@ pub struct ImuParams {
     /// every box-window initialisation came out at a scale ≈ 0 and was refused; a unit test
     /// with 1 cm of control-point jitter gives −85 % (box, 0.1 s) against −2 % (hat, 0.75 s).
     pub position_windows: bool,
+    /// With `position_windows`: average the hats centred within ± this many samples of each
+    /// window's centre (`ImuInitOptions::box_half_samples`; 0: plain hats).
+    pub box_samples: usize,
+    /// With `position_windows`: samples between window centres (0: half the hat's width).
+    pub window_stride_samples: usize,
+    /// Which solutions are taken (see [`ImuAcceptance`]).
+    pub acceptance: ImuAcceptance,
+}
+
+/// Which IMU initialisations the running system takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ImuAcceptance {
+    /// Refused unless the white-noise σ of scale, gravity and bias and the condition number are
+    /// within `ImuInitOptions`' bounds, and the solution is plausible (scale, bias magnitudes,
+    /// gyroscope agreement).
+    #[default]
+    Conditioned,
+    /// Only the plausibility test: the official code takes any real root; its σ bounds, from
+    /// the IMU noise alone, refuse every window of a tracked walk.
+    Plausible,
 }
 
 impl Default for ImuParams {
@@ -324,6 +345,9 @@ impl Default for ImuParams {
             // 0.75 s at 400 Hz.
             window_samples: 300,
             position_windows: true,
+            box_samples: 0,
+            window_stride_samples: 0,
+            acceptance: ImuAcceptance::Conditioned,
         }
     }
 }

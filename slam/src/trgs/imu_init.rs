@@ -49,6 +49,15 @@
 //!    of positions: pose jitter σ_p enters as √6·σ_p/Δ² instead of ≈ σ_p/knot². The equation
 //!    of a window is that of step 5 with hat weights (see `hat_windows`).
 //!
+//! 7. Smoothed position windows ([`ImuInitOptions::box_half_samples`] = b > 0): the mean of the
+//!    hat windows centred every few samples within ± b of a centre, whose kernel is the hat
+//!    convolved with a box, so the positions enter box-averaged over 2b. On tracked walks the
+//!    per-frame jitter (4–9 cm) still drowns 0.75 s hats (the IMU explains under 25 % of their
+//!    variance); box-averaged over 0.5 s and spread over 2–2.5 s it explains 77–90 %
+//!    (BENCHMARKS.md, TRGS, "the IMU initialisation's regression on the walk"). Windows may
+//!    overlap more than by half ([`ImuInitOptions::window_stride_samples`]); their noise is then
+//!    correlated and the σ of step 4 optimistic by about √(width/stride).
+//!
 //! The official code (umautobots/trgs_slam at 07ba901, `trajectory/imu_utils.py`, after
 //! Zuñiga-Noël et al. 2021) differs: the gyroscope bias by Levenberg–Marquardt on preintegrated
 //! rotations; (s, b_a, g) in closed form with |g| = 9.80665 through a Lagrange multiplier (a
@@ -71,6 +80,9 @@ use crate::trajectory::{
 };
 use isotherm_sequence::{ImuSample, Pose};
 use nalgebra::{DMatrix, Matrix3, Rotation3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
+#[path = "imu_windows.rs"]
+mod windows;
+use windows::{hat_windows, windows, HatWindows};
 
 /// Singular values of the equilibrated linear normal equations below this fraction of the
 /// largest are dropped by the pseudo-inverse (√ of f64 precision on a condition of squares).
@@ -107,6 +119,12 @@ pub struct ImuInitOptions {
     /// spline's positions instead of its accelerations (step 6 of the module documentation);
     /// false: the box windows of step 5.
     pub position_windows: bool,
+    /// With `position_windows`: average the hat windows centred within ± this many samples of
+    /// each window's centre (a hat convolved with a box, step 7 of the module documentation;
+    /// 0: the plain hat).
+    pub box_half_samples: usize,
+    /// With `position_windows`: samples between window centres (0: half the hat's width).
+    pub window_stride_samples: usize,
 }
 
 impl Default for ImuInitOptions {
@@ -124,6 +142,8 @@ impl Default for ImuInitOptions {
             max_condition_number: 1e4,
             window_samples: 1,
             position_windows: false,
+            box_half_samples: 0,
+            window_stride_samples: 0,
         }
     }
 }
@@ -410,68 +430,6 @@ fn refinement_normal(
     Ok(normal)
 }
 
-/// Sums consecutive terms in windows of `size` (the last one may be shorter).
-fn windows(terms: &[SampleTerms], size: usize) -> Vec<SampleTerms> {
-    terms
-        .chunks(size.max(1))
-        .map(|chunk| SampleTerms {
-            count: chunk.iter().map(|t| t.count).sum(),
-            noise_weight_sq: chunk.iter().map(|t| t.noise_weight_sq).sum(),
-            world_from_imu: chunk.iter().map(|t| t.world_from_imu).sum(),
-            acceleration: chunk.iter().map(|t| t.acceleration).sum(),
-            rotated_specific_force_m_s2: chunk.iter().map(|t| t.rotated_specific_force_m_s2).sum(),
-            gyro_difference_rad_s: chunk.iter().map(|t| t.gyro_difference_rad_s).sum(),
-        })
-        .collect()
-}
-
-/// Hat windows (step 6): consecutive runs of 2n + 1 samples, k = 0…2n, centre c = n, weighted
-/// w_k = Δt·(Δ − |t_k − t_c|) with Δ = (t_2n − t_0)/2 and Δt = Δ/n, so that Σ_k w_k·a(t_k) ≈
-/// ∫ (Δ − |t − t_c|)·a(t) dt = p(t_0) − 2·p(t_c) + p(t_2n): the acceleration column is that
-/// second difference of the spline's positions (no derivative of the spline), the other sums are
-/// weighted by w_k. Windows overlap by half (stride n): in the unit test with jitter that
-/// halved the gravity error (0.7° → 0.3°); their noise is then correlated, so the σ of step 4
-/// is optimistic by up to √2.
-fn hat_windows(
-    spline: &UniformPoseSpline,
-    samples: &[ImuSample],
-    terms: &[SampleTerms],
-    half: usize,
-    extrinsics: &ImuExtrinsics,
-) -> Result<Vec<SampleTerms>, ImuInitError> {
-    let position = |sample: &ImuSample| {
-        spline
-            .sample_at(sample.timestamp_ns, -extrinsics.timeshift_cam_imu_s)
-            .map(|s| s.world_from_camera.translation.vector)
-            .map_err(|source| ImuInitError::SampleOutsideSpline { timestamp_ns: sample.timestamp_ns, source })
-    };
-    let span = 2 * half.max(1);
-    let mut out = Vec::new();
-    for start in (0..samples.len().saturating_sub(span)).step_by(span / 2) {
-        let (first, centre, last) = (&samples[start], &samples[start + span / 2], &samples[start + span]);
-        let half_s = (last.timestamp_ns - first.timestamp_ns) as f64 * 1e-9 / 2.0;
-        let dt_s = half_s / (span / 2) as f64;
-        let mut w = SampleTerms {
-            count: 0.0,
-            noise_weight_sq: 0.0,
-            world_from_imu: Matrix3::zeros(),
-            acceleration: position(first)? - 2.0 * position(centre)? + position(last)?,
-            rotated_specific_force_m_s2: Vector3::zeros(),
-            gyro_difference_rad_s: Vector3::zeros(),
-        };
-        for (sample, t) in samples[start..=start + span].iter().zip(&terms[start..=start + span]) {
-            let weight = dt_s * (half_s - ((sample.timestamp_ns - centre.timestamp_ns) as f64 * 1e-9).abs()).max(0.0);
-            w.count += weight;
-            w.noise_weight_sq += weight * weight;
-            w.world_from_imu += t.world_from_imu * weight;
-            w.rotated_specific_force_m_s2 += t.rotated_specific_force_m_s2 * weight;
-            w.gyro_difference_rad_s += t.gyro_difference_rad_s * weight;
-        }
-        out.push(w);
-    }
-    Ok(out)
-}
-
 /// Normal equations of the refinement on summed windows, in the world frame (step 5):
 /// r_w = (Y_w − s·A_w + n_w·g − B_w·b_a)/(σ_a·√n_w); Σ|r|² reports the window means n_w⁻¹·r_w·σ.
 fn window_normal(windows: &[SampleTerms], biases: &ImuBiases, state: &ImuState, noise: &ImuNoise) -> Normal {
@@ -562,7 +520,11 @@ pub fn initialise(
     let n = terms.len() as f64;
     let gyro_bias_rad_s = terms.iter().map(|t| t.gyro_difference_rad_s).sum::<Vector3<f64>>() / n;
     let summed = match (options.window_samples > 1, options.position_windows) {
-        (true, true) => hat_windows(spline, samples, &terms, options.window_samples, extrinsics)?,
+        (true, true) => {
+            let shape =
+                HatWindows { half: options.window_samples, box_half: options.box_half_samples, stride: options.window_stride_samples };
+            hat_windows(spline, samples, &terms, &shape, extrinsics)?
+        }
         (true, false) => windows(&terms, options.window_samples),
         (false, _) => terms.clone(),
     };

@@ -385,3 +385,67 @@ fn overflowing_equations_are_an_error_not_a_hang() {
         assert!(matches!(result, Err(ImuInitError::Invalid(_))), "{result:?}");
     }
 }
+
+#[test]
+fn box_smoothed_long_windows_hold_the_scale_under_tracked_walk_jitter() {
+    // 4 cm of jitter per control point, the low end measured on tracked walks (4–9 cm): the
+    // 0.75 s hats miss the scenarios' 3 %; hats of 2 s averaged over ±0.5 s of centres do not.
+    let mut rng = Lcg(49);
+    let metric = walk_spline(&mut rng);
+    let samples = imu_samples(&metric, &true_biases(), Some(&mut rng));
+    let frame = VisualFrame::new();
+    let noisy = jittered(&frame.apply(&metric), 0.04 * VISUAL_PER_METRE, &mut rng);
+    let loose = ImuInitOptions {
+        max_relative_scale_sigma: f64::INFINITY,
+        max_gravity_sigma_rad: f64::INFINITY,
+        max_accel_bias_sigma_m_s2: f64::INFINITY,
+        max_condition_number: f64::INFINITY,
+        position_windows: true,
+        ..ImuInitOptions::default()
+    };
+    let short = ImuInitOptions { window_samples: 150, ..loose };
+    let smoothed = ImuInitOptions { window_samples: 400, box_half_samples: 100, window_stride_samples: 20, ..loose };
+    let errors = |options: &ImuInitOptions| {
+        let init = initialise(&noisy, &samples, &extrinsics(), &noise(), options).unwrap_or_else(|e| panic!("{e}"));
+        (init.scale * VISUAL_PER_METRE - 1.0, init.gravity.direction().angle(&frame.gravity_direction()))
+    };
+    let (short_scale, short_gravity) = errors(&short);
+    let (smooth_scale, smooth_gravity) = errors(&smoothed);
+    eprintln!("4 cm jitter: 0.75 s hats scale {short_scale:.3} gravity {short_gravity:.2e} rad; smoothed 2 s scale {smooth_scale:.3} gravity {smooth_gravity:.2e} rad");
+    // Measured: −4.8 % and 1.9° against −0.3 % and 0.15°.
+    assert!(
+        short_scale.abs() > 0.03 && short_gravity > 1f64.to_radians(),
+        "the short hats should miss: {short_scale}, {short_gravity} rad"
+    );
+    assert!(
+        smooth_scale.abs() < 0.01 && smooth_gravity < 0.5f64.to_radians(),
+        "smoothed windows: scale {smooth_scale}, gravity {smooth_gravity} rad"
+    );
+}
+
+#[test]
+fn one_hat_per_box_is_the_plain_hat() {
+    // A box of half-width below the step holds one hat: the equations must be those of the plain
+    // hats exactly (the default path), and the stride must only pick centres.
+    let mut rng = Lcg(50);
+    let metric = walk_spline(&mut rng);
+    let samples = imu_samples(&metric, &true_biases(), Some(&mut rng));
+    let visual = VisualFrame::new().apply(&metric);
+    let terms = samples.iter().map(|s| sample_terms(&visual, s, &extrinsics())).collect::<Result<Vec<_>, _>>().unwrap();
+    let plain = hat_windows(&visual, &samples, &terms, &HatWindows { half: 60, box_half: 0, stride: 0 }, &extrinsics()).unwrap();
+    let tiny_box = hat_windows(&visual, &samples, &terms, &HatWindows { half: 60, box_half: 3, stride: 60 }, &extrinsics()).unwrap();
+    let dense = hat_windows(&visual, &samples, &terms, &HatWindows { half: 60, box_half: 0, stride: 30 }, &extrinsics()).unwrap();
+    assert_eq!(plain.len(), tiny_box.len());
+    assert!(dense.len() + 1 >= 2 * plain.len() && dense.len() <= 2 * plain.len());
+    for (k, (a, b)) in plain.iter().zip(&tiny_box).enumerate() {
+        let c = &dense[2 * k];
+        for other in [b, c] {
+            assert_eq!(
+                (a.count, a.noise_weight_sq, a.acceleration),
+                (other.count, other.noise_weight_sq, other.acceleration),
+                "window {k}"
+            );
+            assert_eq!(a.rotated_specific_force_m_s2, other.rotated_specific_force_m_s2, "window {k}");
+        }
+    }
+}

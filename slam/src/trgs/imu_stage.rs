@@ -60,11 +60,20 @@ impl TrgsSlam {
         let shift = isotherm_sequence::seconds_to_ns(self.extrinsics.timeshift_cam_imu_s);
         let (lo, hi) = (spline.start_ns() + 2 * spline.knot_interval_ns(), timestamp_ns - 2 * spline.knot_interval_ns());
         let samples: Vec<_> = self.imu.iter().filter(|s| s.timestamp_ns - shift >= lo && s.timestamp_ns - shift <= hi).copied().collect();
-        let options = super::ImuInitOptions {
-            window_samples: self.config.imu.window_samples,
-            position_windows: self.config.imu.position_windows,
+        let imu = &self.config.imu;
+        let mut options = super::ImuInitOptions {
+            window_samples: imu.window_samples,
+            position_windows: imu.position_windows,
+            box_half_samples: imu.box_samples,
+            window_stride_samples: imu.window_stride_samples,
             ..Default::default()
         };
+        if imu.acceptance == super::config::ImuAcceptance::Plausible {
+            options.max_relative_scale_sigma = f64::INFINITY;
+            options.max_gravity_sigma_rad = f64::INFINITY;
+            options.max_accel_bias_sigma_m_s2 = f64::INFINITY;
+            options.max_condition_number = f64::INFINITY;
+        }
         let result = super::initialise(spline, &samples, &self.extrinsics, &noise, &options).map_err(|e| e.to_string()).and_then(plausible);
         match result {
             Ok(init) => {
