@@ -250,6 +250,15 @@ pub struct MappingParams {
     pub rotation_lr: f64,
     /// IMU bias Adam rate.
     pub bias_lr: f64,
+    /// Weight of the accelerometer bias loss w·|b_a| (the official `bias_accel_weight`: a pull
+    /// towards zero of constant size, which outweighs the accelerometer loss's gradient on the
+    /// bias by orders of magnitude, so the bias stays within a few Adam steps of zero).
+    /// Measured without it (30 s indoor walk at 320×256, initialisation accepted at 10.1 s):
+    /// the accelerometer bias ran from 0.08 to 1.34 m/s² and the trajectory off the map within
+    /// 3 s of the initialisation.
+    pub bias_accel_weight: f64,
+    /// Weight of the gyroscope bias loss w·|b_g| (the official `bias_gyro_weight`).
+    pub bias_gyro_weight: f64,
     /// Weight of the gyroscope loss in mapping.
     pub gyro_weight: f64,
     /// Weight of the accelerometer loss (after IMU initialisation).
@@ -283,6 +292,8 @@ impl Default for MappingParams {
             position_lr: 1e-3,
             rotation_lr: 1e-4,
             bias_lr: 1e-3,
+            bias_accel_weight: 0.1,
+            bias_gyro_weight: 0.1,
             gyro_weight: 1e-2,
             accel_weight: 1e-4,
             relocalisation_ssim: 0.92,
@@ -319,6 +330,9 @@ pub struct ImuParams {
     pub window_stride_samples: usize,
     /// Which solutions are taken (see [`ImuAcceptance`]).
     pub acceptance: ImuAcceptance,
+    /// The IMU loss's form in tracking and mapping (`super::imu_terms`): `squared` normalised
+    /// residuals, or the official code's `norm` of the errors in m/s² and rad/s.
+    pub loss: super::imu_terms::ImuLossForm,
 }
 
 /// Which IMU initialisations the running system takes.
@@ -348,6 +362,7 @@ impl Default for ImuParams {
             box_samples: 0,
             window_stride_samples: 0,
             acceptance: ImuAcceptance::Conditioned,
+            loss: super::imu_terms::ImuLossForm::Squared,
         }
     }
 }
@@ -524,6 +539,8 @@ impl TrgsConfig {
         check((0.0..=1.0).contains(&m.back_project_alpha), "mapping.back_project_alpha", "must be in [0, 1]")?;
         check((0.0..1.0).contains(&m.prune_opacity), "mapping.prune_opacity", "must be in [0, 1)")?;
         check(m.refine_every >= 1, "mapping.refine_every", "must be >= 1")?;
+        check(m.bias_lr >= 0.0 && m.bias_lr.is_finite(), "mapping.bias_lr", "must be >= 0")?;
+        check(m.bias_accel_weight >= 0.0 && m.bias_gyro_weight >= 0.0, "mapping.bias_accel_weight", "bias loss weights must be >= 0")?;
         check((0.0..=1.0).contains(&m.relocalisation_ssim), "mapping.relocalisation_ssim", "must be in [0, 1]")?;
         check(u.init_time_s > 0.0 && u.update_period_s > 0.0, "imu.init_time_s", "init_time_s and update_period_s must be > 0")?;
         check(u.noise_factor > 0.0, "imu.noise_factor", "must be > 0")?;

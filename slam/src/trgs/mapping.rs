@@ -158,7 +158,11 @@ impl TrgsSlam {
         if let (Some(g), true, false) = (imu_grads, self.imu_initialised, self.refining) {
             let b = &mut self.biases;
             let mut values = [b.gyro_rad_s.x, b.gyro_rad_s.y, b.gyro_rad_s.z, b.accel_m_s2.x, b.accel_m_s2.y, b.accel_m_s2.z];
-            let grads6 = [g.gyro_bias.x, g.gyro_bias.y, g.gyro_bias.z, g.accel_bias.x, g.accel_bias.y, g.accel_bias.z];
+            // The bias loss w·|b| (official): its gradient w·b/|b|.
+            let pull = |b: &Vector3<f64>, w: f64| if b.norm() > 0.0 { b * (w / b.norm()) } else { Vector3::zeros() };
+            let gyro = g.gyro_bias + pull(&b.gyro_rad_s, self.config.mapping.bias_gyro_weight);
+            let accel = g.accel_bias + pull(&b.accel_m_s2, self.config.mapping.bias_accel_weight);
+            let grads6 = [gyro.x, gyro.y, gyro.z, accel.x, accel.y, accel.z];
             if grads6.iter().all(|v| v.is_finite()) {
                 self.bias_adam.step(&mut values, &grads6, &[self.config.mapping.bias_lr; 6]);
             }
@@ -225,6 +229,7 @@ impl TrgsSlam {
             noise,
             gyro_weight: gyro_weight * factor,
             accel_weight: if self.imu_initialised { accel_weight * factor } else { 0.0 },
+            form: self.config.imu.loss,
         })
     }
 }
