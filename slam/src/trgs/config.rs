@@ -18,6 +18,18 @@
 //! - Before IMU initialisation the rotation of the prediction integrates the gyroscope
 //!   (rotation needs neither scale nor gravity); the official code predicts constant velocity
 //!   and lets the gyroscope loss pull the rotation during tracking.
+//! - The IMU initialisation's equations are hat windows of 2 s over the spline's positions,
+//!   box-averaged over ± 0.5 s (`imu.window_samples`, `imu.box_samples`), instead of keyframe
+//!   triplets: the same low-pass, longer, because the tracked positions jitter by 4–9 cm per
+//!   frame on the walks (unit test: 4 cm of jitter, −0.3 % scale against −4.8 % for 0.75 s hats).
+//!   As in the official code any plausible root is taken (`imu.acceptance`).
+//! - The IMU loss is the official `norm` form (`imu.loss`); the `squared` normalised form
+//!   that this crate used first is 17× stronger at 1 m/s² of error and unbounded: on the 30 s
+//!   indoor walk (320×256 → 160×128, sharp mode) an accepted initialisation made tracking follow
+//!   the accelerometer (2 Gauss–Newton iterations a frame, 3–4× the true speed) and the
+//!   trajectory left the map within 3 s, also at 1/20 of the weight; with the norm form the
+//!   first 1.9 s after it were tracked at a Sim(3) ATE of 3.5 cm (BENCHMARKS.md, TRGS-SLAM, "the
+//!   IMU initialisation accepted").
 
 use super::view_diversity::ViewDiversityParams;
 use crate::raster::Backend;
@@ -341,11 +353,11 @@ pub struct ImuParams {
 pub enum ImuAcceptance {
     /// Refused unless the white-noise σ of scale, gravity and bias and the condition number are
     /// within `ImuInitOptions`' bounds, and the solution is plausible (scale, bias magnitudes,
-    /// gyroscope agreement).
-    #[default]
+    /// gyroscope agreement). These σ, from the IMU noise alone, refused every try on every
+    /// tracked walk measured.
     Conditioned,
-    /// Only the plausibility test: the official code takes any real root; its σ bounds, from
-    /// the IMU noise alone, refuse every window of a tracked walk.
+    /// Only the plausibility test (the official code takes any real root).
+    #[default]
     Plausible,
 }
 
@@ -356,13 +368,14 @@ impl Default for ImuParams {
             update_period_s: 10.0,
             second_stage_iterations: 400,
             noise_factor: 10.0,
-            // 0.75 s at 400 Hz.
-            window_samples: 300,
+            // Hats of 2 s at 400 Hz averaged over ± 0.5 s of centres, one every 0.1 s (see
+            // `ImuInitOptions::box_half_samples`).
+            window_samples: 800,
             position_windows: true,
-            box_samples: 0,
-            window_stride_samples: 0,
-            acceptance: ImuAcceptance::Conditioned,
-            loss: super::imu_terms::ImuLossForm::Squared,
+            box_samples: 200,
+            window_stride_samples: 40,
+            acceptance: ImuAcceptance::Plausible,
+            loss: super::imu_terms::ImuLossForm::Norm,
         }
     }
 }
