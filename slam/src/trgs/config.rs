@@ -265,9 +265,10 @@ pub struct MappingParams {
     /// Weight of the accelerometer bias loss w·|b_a| (the official `bias_accel_weight`: a pull
     /// towards zero of constant size, which outweighs the accelerometer loss's gradient on the
     /// bias by orders of magnitude, so the bias stays within a few Adam steps of zero).
-    /// Measured without it (30 s indoor walk at 320×256, initialisation accepted at 10.1 s):
-    /// the accelerometer bias ran from 0.08 to 1.34 m/s² and the trajectory off the map within
-    /// 3 s of the initialisation.
+    /// Measured without it (30 s indoor walk at 320×256, initialisation accepted at 10.1 s,
+    /// `imu.loss = squared`): the accelerometer bias ran from 0.08 to 1.34 m/s² while the
+    /// trajectory left the map; with it, or with the bias frozen, the trajectory left the map
+    /// all the same (the loss form was the cause, see `ImuParams::loss`), the bias bounded.
     pub bias_accel_weight: f64,
     /// Weight of the gyroscope bias loss w·|b_g| (the official `bias_gyro_weight`).
     pub bias_gyro_weight: f64,

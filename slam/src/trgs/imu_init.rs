@@ -65,8 +65,9 @@
 //! of positions against preintegrated Δv, Δp, so the same low-pass as step 6 — weighted by the
 //! white-noise preintegration covariance (densities × 10) with a b_a prior of precision 1e5, on
 //! every keyframe since the start, re-solved every 10 s. It has no acceptance test: any real root
-//! is taken. Here a solution is refused when its bounds are exceeded, since a scale taken from a
-//! drifting visual trajectory would be applied to map and trajectory (BENCHMARKS.md, TRGS).
+//! is taken. Here [`initialise`] refuses a solution whose bounds of [`ImuInitOptions`] are
+//! exceeded; the running system lifts those bounds by default (`imu.acceptance = plausible`,
+//! only a plausibility test), since on every tracked walk measured they refused every try.
 //!
 //! Applying the result ([`WorldAlignment`]): the new world w' has w'_from_w = (s·R_a, 0), R_a the
 //! smallest rotation taking the estimated gravity direction ĝ to (0, 0, −1), so that
