@@ -45,7 +45,8 @@ pub(super) struct HatWindows {
 /// ∫ (Δ − |t − t_c|)·a(t) dt = p(t_0) − 2·p(t_c) + p(t_2n): the acceleration column is that
 /// second difference of the spline's positions (no derivative of the spline), the other sums are
 /// weighted by w_k. With a box (step 7) a window is the mean of the hats centred every
-/// [`BOX_STEP_SAMPLES`] within ± b (symmetric about it): its weights and its second difference are the hats' means.
+/// [`BOX_STEP_SAMPLES`] within ± b, symmetric about its centre: its weights and its second
+/// difference are the hats' means.
 /// Windows overlapping by half (the default stride) halved the gravity error in the unit test
 /// with jitter (0.7° → 0.3°); their noise is then correlated, so the σ of step 4 is optimistic
 /// by up to √2 (more with a shorter stride or a box).
