@@ -156,7 +156,7 @@ pub struct TrackingParams {
     pub convergence_rotation_rad: f64,
     /// Huber threshold of the photometric residual (intensities in [0, 1]).
     pub huber: f64,
-    /// Weight of the gyroscope residuals (mean of squared normalised residuals).
+    /// Weight λ_g of the gyroscope term in tracking (its form: `imu.loss`).
     pub gyro_weight: f64,
     /// Lost when the mean absolute residual after tracking exceeds this.
     pub lost_residual: f64,

@@ -9,9 +9,10 @@
 //!   λσ|r| is majorised by λσ·(|r|² + |r₀|²)/(2|r₀|), i.e. the squared form with the weight
 //!   λσ/(2·max(|r₀|, r_min)).
 //!
-//! Gyroscope only before the IMU initialisation (λ_a = 0); both after. Mapping takes its gradient w.r.t. every control
-//! point and the biases; tracking its Gauss–Newton normal equations w.r.t. the rigid correction
-//! (ε, δ) of the control points from `first_free` on (R_k ← R_k·Exp(ε), p_k ← p_k + δ).
+//! Gyroscope only before the IMU initialisation (λ_a = 0); both after. Mapping takes its
+//! gradient w.r.t. every control point and the biases; tracking its Gauss–Newton normal
+//! equations w.r.t. the rigid correction (ε, δ) of the control points from `first_free` on
+//! (R_k ← R_k·Exp(ε), p_k ← p_k + δ).
 //! Samples whose time falls outside the spline are skipped.
 
 use crate::microbolometer::ControlPointGradients;
@@ -25,9 +26,9 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "kebab-case")]
 pub enum ImuLossForm {
     /// Mean of squared normalised residuals.
-    #[default]
     Squared,
-    /// Mean of the errors' norms in m/s² and rad/s (the official code).
+    /// Mean of the errors' norms in m/s² and rad/s (the official code; the default).
+    #[default]
     Norm,
 }
 
