@@ -149,6 +149,20 @@ impl Default for ImuInitOptions {
     }
 }
 
+impl ImuInitOptions {
+    /// The same options with every degeneracy bound lifted: only a non-positive scale is
+    /// refused (the running system's `imu.acceptance = plausible`; tests judging the estimates).
+    pub fn unbounded(self) -> Self {
+        Self {
+            max_relative_scale_sigma: f64::INFINITY,
+            max_gravity_sigma_rad: f64::INFINITY,
+            max_accel_bias_sigma_m_s2: f64::INFINITY,
+            max_condition_number: f64::INFINITY,
+            ..self
+        }
+    }
+}
+
 /// How well the motion determines the estimates (see the module documentation, step 4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImuInitConditioning {

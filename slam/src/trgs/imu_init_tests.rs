@@ -334,17 +334,6 @@ fn jittered(spline: &UniformPoseSpline, sigma: f64, rng: &mut Lcg) -> UniformPos
     UniformPoseSpline::new(spline.start_ns(), spline.knot_interval_ns(), points).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Options without degeneracy bounds, to judge the estimates themselves.
-fn unbounded() -> ImuInitOptions {
-    ImuInitOptions {
-        max_relative_scale_sigma: f64::INFINITY,
-        max_gravity_sigma_rad: f64::INFINITY,
-        max_accel_bias_sigma_m_s2: f64::INFINITY,
-        max_condition_number: f64::INFINITY,
-        ..ImuInitOptions::default()
-    }
-}
-
 #[test]
 fn position_windows_recover_the_scale_from_a_jittered_visual_spline_where_acceleration_windows_fail() {
     let mut rng = Lcg(47);
@@ -352,7 +341,8 @@ fn position_windows_recover_the_scale_from_a_jittered_visual_spline_where_accele
     let samples = imu_samples(&metric, &true_biases(), Some(&mut rng));
     let frame = VisualFrame::new();
     let visual = frame.apply(&metric);
-    let loose = unbounded();
+    // Judge the estimates themselves: no degeneracy bounds.
+    let loose = ImuInitOptions::default().unbounded();
     let boxes = ImuInitOptions { window_samples: 20, ..loose };
     let hats = ImuInitOptions { window_samples: 150, position_windows: true, ..loose };
     let scale_error = |spline: &UniformPoseSpline, options: &ImuInitOptions| {
@@ -399,7 +389,7 @@ fn box_smoothed_long_windows_hold_the_scale_under_tracked_walk_jitter() {
     let samples = imu_samples(&metric, &true_biases(), Some(&mut rng));
     let frame = VisualFrame::new();
     let noisy = jittered(&frame.apply(&metric), 0.04 * VISUAL_PER_METRE, &mut rng);
-    let loose = ImuInitOptions { position_windows: true, ..unbounded() };
+    let loose = ImuInitOptions { position_windows: true, ..ImuInitOptions::default() }.unbounded();
     let short = ImuInitOptions { window_samples: 150, ..loose };
     let smoothed = ImuInitOptions { window_samples: 400, box_half_samples: 100, window_stride_samples: 20, ..loose };
     let errors = |options: &ImuInitOptions| {

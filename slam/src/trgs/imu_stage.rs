@@ -69,10 +69,7 @@ impl TrgsSlam {
             ..Default::default()
         };
         if imu.acceptance == super::config::ImuAcceptance::Plausible {
-            options.max_relative_scale_sigma = f64::INFINITY;
-            options.max_gravity_sigma_rad = f64::INFINITY;
-            options.max_accel_bias_sigma_m_s2 = f64::INFINITY;
-            options.max_condition_number = f64::INFINITY;
+            options = options.unbounded();
         }
         let result = super::initialise(spline, &samples, &self.extrinsics, &noise, &options).map_err(|e| e.to_string()).and_then(plausible);
         match result {
