@@ -346,6 +346,16 @@ pub struct ImuParams {
     /// The IMU loss's form in tracking and mapping (`super::imu_terms`): `squared` normalised
     /// residuals, or the official code's `norm` of the errors in m/s² and rad/s.
     pub loss: super::imu_terms::ImuLossForm,
+    /// An initialisation or update is refused when the visual and IMU sides of its equations
+    /// share less than this of their variance (`ImuInitialisation::agreement_r2`): noise in the
+    /// tracked trajectory biases the scale low by that factor. Measured on the 30 s indoor
+    /// walk (2 s hats, box ± 0.5 s; BENCHMARKS.md): 0.72 over the first 10 s, 0.35 over the
+    /// first 20 s, whose update (scale × 0.49) halved the map.
+    pub min_agreement_r2: f64,
+    /// Divide the initialisation's scale by its `agreement_r2`: the regression of the IMU side on
+    /// the tracked trajectory is attenuated by r² when the error is in the trajectory (the IMU's
+    /// hat integrals are far more accurate), the reverse regression is not.
+    pub debias_scale: bool,
 }
 
 /// Which IMU initialisations the running system takes.
@@ -377,6 +387,8 @@ impl Default for ImuParams {
             window_stride_samples: 40,
             acceptance: ImuAcceptance::Plausible,
             loss: super::imu_terms::ImuLossForm::Norm,
+            min_agreement_r2: 0.5,
+            debias_scale: false,
         }
     }
 }
@@ -559,6 +571,8 @@ impl TrgsConfig {
         check(u.init_time_s > 0.0 && u.update_period_s > 0.0, "imu.init_time_s", "init_time_s and update_period_s must be > 0")?;
         check(u.noise_factor > 0.0, "imu.noise_factor", "must be > 0")?;
         check(u.window_samples >= 1, "imu.window_samples", "must be >= 1")?;
+        check((0.0..=1.0).contains(&u.min_agreement_r2), "imu.min_agreement_r2", "must be in [0, 1]")?;
+        check(!u.debias_scale || u.min_agreement_r2 > 0.0, "imu.debias_scale", "needs imu.min_agreement_r2 > 0 (it divides by r²)")?;
         let f = &self.refine;
         check(f.num_rasters >= 1, "refine.num_rasters", "must be >= 1")?;
         check(f.integration_window_s > 0.0 && f.integration_window_s.is_finite(), "refine.integration_window_s", "must be > 0")?;

@@ -58,6 +58,12 @@
 //!    overlap more than by half ([`ImuInitOptions::window_stride_samples`]); their noise is then
 //!    correlated and the σ of step 4 optimistic by about √(width/stride).
 //!
+//! 8. Agreement ([`ImuInitialisation::agreement_r2`]): step 2 regresses the IMU side on the
+//!    visual one, and noise in the visual side (tracking error) attenuates its scale towards 0
+//!    by r², the share of the equations' variance the two sides have in common. Regressing the
+//!    other way (visual on IMU, the same nuisance unknowns) inflates it by 1/r², so
+//!    r² = s_forward / s_reverse (1 for exact data); see `agreement_r2`.
+//!
 //! The official code (umautobots/trgs_slam at 07ba901, `trajectory/imu_utils.py`, after
 //! Zuñiga-Noël et al. 2021) differs: the gyroscope bias by Levenberg–Marquardt on preintegrated
 //! rotations; (s, b_a, g) in closed form with |g| = 9.80665 through a Lagrange multiplier (a
@@ -83,7 +89,7 @@ use isotherm_sequence::{ImuSample, Pose};
 use nalgebra::{DMatrix, Matrix3, Rotation3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
 #[path = "imu_windows.rs"]
 mod windows;
-use windows::{hat_windows, windows, HatWindows};
+use windows::{agreement_r2, hat_windows, windows, HatWindows};
 
 /// Singular values of the equilibrated linear normal equations below this fraction of the
 /// largest are dropped by the pseudo-inverse (√ of f64 precision on a condition of squares).
@@ -204,6 +210,9 @@ pub struct ImuInitialisation {
     /// RMS over samples of the accelerometer residual norm (over windows of their mean when
     /// windows are summed), m/s².
     pub accel_rms_residual_m_s2: f64,
+    /// The share of the linear equations' variance the visual and IMU sides have in common
+    /// (module documentation, step 8): 1 for exact data, ≤ 0 when they disagree in sign.
+    pub agreement_r2: f64,
 }
 
 impl ImuInitialisation {
@@ -593,6 +602,7 @@ pub fn initialise(
         iterations,
         gyro_rms_residual_rad_s: (gyro_sum_squares / n).sqrt(),
         accel_rms_residual_m_s2: (normal.accel_sum_squares_m2_s4 / summed.len() as f64).sqrt(),
+        agreement_r2: agreement_r2(&summed, linear.scale),
     })
 }
 

@@ -436,3 +436,31 @@ fn one_hat_per_box_is_the_plain_hat() {
         }
     }
 }
+
+#[test]
+fn agreement_r2_is_one_on_exact_data_and_predicts_the_attenuated_scale_under_jitter() {
+    // Step 8: the forward scale is attenuated by r² and the reverse inflated by 1/r², so on
+    // jittered data the forward (linear) scale is ≈ r² of the true one, and r² ≈ 1 when exact.
+    let mut rng = Lcg(51);
+    let metric = walk_spline(&mut rng);
+    let samples = imu_samples(&metric, &true_biases(), Some(&mut rng));
+    let visual = VisualFrame::new().apply(&metric);
+    let loose = ImuInitOptions::default().unbounded();
+    let boxes = ImuInitOptions { window_samples: 20, ..loose };
+    let hats = ImuInitOptions { window_samples: 150, position_windows: true, ..loose };
+    let run = |spline: &UniformPoseSpline, options: &ImuInitOptions| {
+        initialise(spline, &samples, &extrinsics(), &noise(), options).unwrap_or_else(|e| panic!("{e}"))
+    };
+    let exact = run(&visual, &hats);
+    let noisy = jittered(&visual, 0.01 * VISUAL_PER_METRE, &mut rng);
+    let (jitter_box, jitter_hat) = (run(&noisy, &boxes), run(&noisy, &hats));
+    let attenuation = jitter_box.linear_scale * VISUAL_PER_METRE;
+    eprintln!(
+        "r²: exact {:.4}; 1 cm jitter: hats {:.3}, boxes {:.3} with linear scale {attenuation:.3} of the truth",
+        exact.agreement_r2, jitter_hat.agreement_r2, jitter_box.agreement_r2
+    );
+    assert!(exact.agreement_r2 > 0.99 && exact.agreement_r2 < 1.01, "{}", exact.agreement_r2);
+    assert!(jitter_hat.agreement_r2 > 0.9, "hats hold under 1 cm of jitter: {}", jitter_hat.agreement_r2);
+    assert!(jitter_box.agreement_r2 < 0.5, "boxes collapse: {}", jitter_box.agreement_r2);
+    assert!((attenuation - jitter_box.agreement_r2).abs() < 0.1, "attenuation {attenuation} against r² {}", jitter_box.agreement_r2);
+}

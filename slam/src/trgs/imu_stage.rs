@@ -4,8 +4,9 @@
 //! last two knot intervals left out: they are still being tracked). Its similarity (scale,
 //! gravity to −z) is applied to the control points and the map; the loss switches to
 //! gyroscope + accelerometer; the biases are taken; then `imu.second_stage_iterations` mapping
-//! steps over all keyframes (the official second stage). A degenerate motion is recorded and
-//! the initialisation retried at the next frame.
+//! steps over all keyframes (the official second stage). A degenerate motion, an implausible
+//! solution or one whose trajectory explains too little of the accelerometer
+//! (`imu.min_agreement_r2`) is recorded and the initialisation retried at the next frame.
 
 use super::outputs::ImuEstimate;
 use super::{mapping::Target, TrgsSlam};
@@ -25,7 +26,7 @@ const MAX_ACCEL_BIAS_M_S2: f64 = 1.0;
 /// disagrees with the gyroscope.
 const MAX_GYRO_RESIDUAL_RAD_S: f64 = 0.05;
 
-fn plausible(init: super::ImuInitialisation) -> std::result::Result<super::ImuInitialisation, String> {
+fn plausible(init: super::ImuInitialisation, min_agreement_r2: f64) -> std::result::Result<super::ImuInitialisation, String> {
     let b = &init.biases;
     let reason = if !(init.scale >= SCALE_RANGE.0 && init.scale <= SCALE_RANGE.1) {
         Some(format!("implausible scale {:.3e} (outside [{:e}, {:e}] m per map unit)", init.scale, SCALE_RANGE.0, SCALE_RANGE.1))
@@ -35,6 +36,11 @@ fn plausible(init: super::ImuInitialisation) -> std::result::Result<super::ImuIn
         Some(format!("implausible accelerometer bias {:.3} m/s²", b.accel_m_s2.norm()))
     } else if !(init.gyro_rms_residual_rad_s <= MAX_GYRO_RESIDUAL_RAD_S) {
         Some(format!("the visual rotation disagrees with the gyroscope (RMS {:.3} rad/s)", init.gyro_rms_residual_rad_s))
+    } else if !(init.agreement_r2 >= min_agreement_r2) {
+        Some(format!(
+            "the trajectory explains too little of the accelerometer (r² {:.3} < imu.min_agreement_r2 {min_agreement_r2}; scale {:.3} would be biased low)",
+            init.agreement_r2, init.scale
+        ))
     } else {
         None
     };
@@ -71,9 +77,15 @@ impl TrgsSlam {
         if imu.acceptance == super::config::ImuAcceptance::Plausible {
             options = options.unbounded();
         }
-        let result = super::initialise(spline, &samples, &self.extrinsics, &noise, &options).map_err(|e| e.to_string()).and_then(plausible);
+        let result = super::initialise(spline, &samples, &self.extrinsics, &noise, &options)
+            .map_err(|e| e.to_string())
+            .and_then(|init| plausible(init, imu.min_agreement_r2));
         match result {
-            Ok(init) => {
+            Ok(mut init) => {
+                if imu.debias_scale {
+                    // The plausibility test has checked r² ≥ imu.min_agreement_r2 (> 0 when set).
+                    init.scale /= init.agreement_r2.max(f64::MIN_POSITIVE);
+                }
                 let alignment = init.world_alignment();
                 let aligned = alignment.apply_to_spline(spline).map_err(super::tracking::invalid)?;
                 self.spline = Some(aligned);
@@ -99,6 +111,7 @@ impl TrgsSlam {
                     gyro_bias_rad_s: init.biases.gyro_rad_s.into(),
                     accel_bias_m_s2: init.biases.accel_m_s2.into(),
                     samples: init.samples_used,
+                    agreement_r2: init.agreement_r2,
                     duration_ms: start.elapsed().as_secs_f64() * 1e3,
                 });
             }
@@ -110,5 +123,44 @@ impl TrgsSlam {
         }
         self.imu_init_ms += start.elapsed().as_secs_f64() * 1e3;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trajectory::ImuBiases;
+
+    fn solution(agreement_r2: f64) -> super::super::ImuInitialisation {
+        let conditioning = super::super::ImuInitConditioning {
+            condition_number: 10.0,
+            linear_condition_number: 10.0,
+            scale_sigma: 0.01,
+            gravity_sigma_rad: 0.01,
+            accel_bias_sigma_m_s2: 0.01,
+            gyro_bias_sigma_rad_s: 1e-4,
+        };
+        super::super::ImuInitialisation {
+            scale: 3.0,
+            gravity: GravityDirection::down(),
+            biases: ImuBiases::default(),
+            linear_scale: 3.0,
+            linear_gravity_m_s2: nalgebra::Vector3::new(0.0, 0.0, -9.8),
+            conditioning,
+            samples_used: 4000,
+            iterations: 3,
+            gyro_rms_residual_rad_s: 0.01,
+            accel_rms_residual_m_s2: 0.1,
+            agreement_r2,
+        }
+    }
+
+    #[test]
+    fn a_trajectory_that_explains_too_little_of_the_accelerometer_is_refused() {
+        assert!(plausible(solution(0.72), 0.5).is_ok());
+        let refused = plausible(solution(0.35), 0.5).unwrap_err();
+        assert!(refused.contains("imu.min_agreement_r2") && refused.contains("0.350"), "{refused}");
+        assert!(plausible(solution(f64::NAN), 0.5).is_err());
+        assert!(plausible(solution(0.35), 0.0).is_ok());
     }
 }

@@ -105,3 +105,16 @@ pub(super) fn hat_windows(
     }
     Ok(out)
 }
+
+/// r² of the linear stage (step 8 of [`super`]'s documentation): its scale `forward_scale`
+/// (IMU side on visual side) times the scale of the reverse regression (visual side on IMU
+/// side, with the same nuisance unknowns g and b_a). Swapping A_w and Y_w in the equations is
+/// that reverse regression: the signs of its g and b_a flip, which leaves its scale as it is.
+/// 0 when the reverse problem cannot be solved.
+pub(super) fn agreement_r2(terms: &[SampleTerms], forward_scale: f64) -> f64 {
+    let swapped: Vec<SampleTerms> = terms
+        .iter()
+        .map(|t| SampleTerms { acceleration: t.rotated_specific_force_m_s2, rotated_specific_force_m_s2: t.acceleration, ..*t })
+        .collect();
+    super::solve_linear(&swapped).map_or(0.0, |reverse| forward_scale * reverse.scale)
+}

@@ -54,6 +54,9 @@ pub struct ImuEstimate {
     pub accel_bias_m_s2: [f64; 3],
     /// IMU samples used.
     pub samples: usize,
+    /// The share of variance the trajectory and the accelerometer have in common
+    /// (`ImuInitialisation::agreement_r2`).
+    pub agreement_r2: f64,
     /// Time of the estimate, ms.
     pub duration_ms: f64,
 }

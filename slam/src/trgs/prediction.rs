@@ -129,7 +129,10 @@ impl super::TrgsSlam {
         let input = PredictionInput {
             samples: &self.imu,
             use_gyro,
-            gravity_m_s2: self.imu_initialised.then(|| self.imu_state.gravity.gravity_m_s2()),
+            // After a loss the position is held after the initialisation too: measured on the
+            // 30 s indoor walk, the accelerometer integrated from the extended spline's own
+            // velocity grew the lost frames' speed from 2.4 m/s to 2·10⁹ m/s in 5 s.
+            gravity_m_s2: (self.imu_initialised && !after_lost).then(|| self.imu_state.gravity.gravity_m_s2()),
             biases: self.biases,
             extrinsics: &self.extrinsics,
         };
