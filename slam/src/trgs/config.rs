@@ -22,7 +22,10 @@
 //!   box-averaged over ± 0.5 s (`imu.window_samples`, `imu.box_samples`), instead of keyframe
 //!   triplets: the same low-pass, longer, because the tracked positions jitter by 4–9 cm per
 //!   frame on the walks (unit test: 4 cm of jitter, −0.3 % scale against −4.8 % for 0.75 s hats).
-//!   As in the official code any plausible root is taken (`imu.acceptance`).
+//!   As in the official code any plausible root is taken (`imu.acceptance`), but one whose
+//!   tracked trajectory and accelerometer share less than half their variance is refused
+//!   (`imu.min_agreement_r2`; the official code has no such test): on the 30 s indoor walk the
+//!   update at 20 s had r² = 0.23 and its scale 0.49 halved the map.
 //! - The IMU loss is the official `norm` form (`imu.loss`); the `squared` normalised form
 //!   that this crate used first is 17× stronger at 1 m/s² of error and unbounded: on the 30 s
 //!   indoor walk (320×256 → 160×128, sharp mode) an accepted initialisation made tracking follow
@@ -177,6 +180,11 @@ pub struct TrackingParams {
     /// motion model's prediction is lost and keeps the prediction; with it on, constant
     /// velocity needs two tracked frames after a loss. 0: no gate (the official code has none).
     pub max_jump_depth: f64,
+    /// After the IMU initialisation, the accelerometer prediction's start velocity from the
+    /// tracked positions this far apart and the accelerometer between them, s (0: the spline's
+    /// derivative at the last tracked frame; see `super::prediction`). Off: 0.2 s did not
+    /// change the speed-up after the initialisation on the 30 s indoor walk (BENCHMARKS.md).
+    pub imu_velocity_baseline_s: f64,
 }
 
 impl Default for TrackingParams {
@@ -194,6 +202,7 @@ impl Default for TrackingParams {
             prior_rotation_rad: 1e-3,
             prior_position_depth: 2e-3,
             max_jump_depth: 0.0,
+            imu_velocity_baseline_s: 0.0,
         }
     }
 }
@@ -349,12 +358,15 @@ pub struct ImuParams {
     /// An initialisation or update is refused when the visual and IMU sides of its equations
     /// share less than this of their variance (`ImuInitialisation::agreement_r2`): noise in the
     /// tracked trajectory biases the scale low by that factor. Measured on the 30 s indoor
-    /// walk (2 s hats, box ± 0.5 s; BENCHMARKS.md): 0.72 over the first 10 s, 0.35 over the
-    /// first 20 s, whose update (scale × 0.49) halved the map.
+    /// walk (BENCHMARKS.md, TRGS-SLAM, "the initialisation's agreement"): 0.60 at the 10 s
+    /// initialisation, 0.23 at the 20 s update, whose scale (× 0.49) halved the map.
     pub min_agreement_r2: f64,
     /// Divide the initialisation's scale by its `agreement_r2`: the regression of the IMU side on
     /// the tracked trajectory is attenuated by r² when the error is in the trajectory (the IMU's
-    /// hat integrals are far more accurate), the reverse regression is not.
+    /// hat integrals are far more accurate), the reverse regression is not. Off: on the 30 s
+    /// indoor walk it took the 10 s scale from 3.23 to 5.36 (≈ 4.9 needed), but tracking then ran
+    /// at 1.7–2.8× the true speed for 3 s instead of 0.7–1.0× (BENCHMARKS.md, TRGS-SLAM, "the
+    /// initialisation's agreement").
     pub debias_scale: bool,
 }
 
@@ -549,6 +561,11 @@ impl TrgsConfig {
         check(r.fpn_knot_s > 0.0 && r.intensity_knot_s > 0.0, "renderer.fpn_knot_s", "knot intervals must be > 0")?;
         check(t.max_iterations >= 1, "tracking.max_iterations", "must be >= 1")?;
         check(t.max_jump_depth >= 0.0 && t.max_jump_depth.is_finite(), "tracking.max_jump_depth", "must be >= 0")?;
+        check(
+            t.imu_velocity_baseline_s >= 0.0 && t.imu_velocity_baseline_s.is_finite(),
+            "tracking.imu_velocity_baseline_s",
+            "must be >= 0",
+        )?;
         let v = &self.view_diversity;
         check(v.log_condition_threshold > 0.0, "view_diversity.log_condition_threshold", "must be > 0")?;
         check(v.reset_opacity > 0.0 && v.reset_opacity < 1.0, "view_diversity.reset_opacity", "must be in (0, 1)")?;

@@ -8,7 +8,13 @@
 //!   angular velocity of the last two tracked frames.
 //! - Position: after the IMU initialisation (metric world, gravity −z), the accelerometer
 //!   integrated (a_w = R_wc·R_ci·(a_imu − b_a) + g, lever arm neglected); before it, or with
-//!   no samples, constant velocity of the last two tracked frames.
+//!   no samples, constant velocity of the last two tracked frames. The accelerometer's start
+//!   velocity is the spline's derivative at the last tracked frame, or with
+//!   `tracking.imu_velocity_baseline_s` = T > 0 the visual-inertial velocity over the last T
+//!   ([`visual_inertial_velocity`]): v(t) = (p(t) − p(t − T) + ∫ (σ − t + T)·a_w(σ) dσ)/T, exact
+//!   for any motion (p(t) − p(t−T) = v(t)·T − ∫∫ a), which takes the velocity from tracked
+//!   positions T apart instead of from the end of the spline, where the control points are the
+//!   last prediction's own.
 
 use super::motion_prior::MotionPrior;
 use super::tracking::invalid;
@@ -30,6 +36,42 @@ pub struct PredictionInput<'a> {
     pub biases: ImuBiases,
     /// Extrinsics.
     pub extrinsics: &'a ImuExtrinsics,
+    /// With the accelerometer: the start velocity over this baseline (s) by
+    /// [`visual_inertial_velocity`]; 0: the spline's derivative.
+    pub velocity_baseline_s: f64,
+}
+
+/// The world velocity at `t_ns` from the spline's positions at `t_ns − baseline_s` and
+/// `t_ns` and the accelerometer between them (module documentation; the rotation R_wc of each
+/// sample from the spline, the rectangle rule per sample interval, lever arm neglected). None
+/// when the baseline starts before the spline or holds fewer than two samples.
+pub fn visual_inertial_velocity(
+    spline: &UniformPoseSpline,
+    t_ns: i64,
+    baseline_s: f64,
+    input: &PredictionInput,
+    gravity_m_s2: &Vector3<f64>,
+) -> Option<Vector3<f64>> {
+    let t0_ns = t_ns - isotherm_sequence::seconds_to_ns(baseline_s);
+    let shift_ns = isotherm_sequence::seconds_to_ns(input.extrinsics.timeshift_cam_imu_s);
+    let (p0, p1) = (spline.pose(t0_ns).ok()?.translation.vector, spline.pose(t_ns).ok()?.translation.vector);
+    let times: Vec<(i64, &ImuSample)> =
+        input.samples.iter().map(|s| (s.timestamp_ns - shift_ns, s)).filter(|(t, _)| *t >= t0_ns && *t <= t_ns).collect();
+    if times.len() < 2 {
+        return None;
+    }
+    let r_ci = input.extrinsics.camera_from_imu.rotation.to_rotation_matrix();
+    let mut moment = Vector3::zeros();
+    // Each sample holds over [its time, the next one's) (the first from t0, the last to t).
+    for (k, (t, sample)) in times.iter().enumerate() {
+        let start = if k == 0 { t0_ns } else { *t };
+        let end = times.get(k + 1).map_or(t_ns, |n| n.0);
+        let (dt, mid) = ((end - start) as f64 * 1e-9, ((start + end) / 2 - t0_ns) as f64 * 1e-9);
+        let r_wc = spline.pose(*t).ok()?.rotation.to_rotation_matrix();
+        let a_w = r_wc * (r_ci * (sample.accel_m_s2 - input.biases.accel_m_s2)) + gravity_m_s2;
+        moment += a_w * (mid * dt);
+    }
+    Some((p1 - p0 + moment) / baseline_s)
 }
 
 /// Predicted poses every `step_ns` from `from` (a tracked frame's time) to `to_ns`, given the
@@ -59,6 +101,9 @@ pub fn predict(
     let mut rotation = from.pose.rotation.to_rotation_matrix();
     let mut position = from.pose.translation.vector;
     let mut velocity = match (accel, spline.sample(from.timestamp_ns)) {
+        (Some(g), _) if input.velocity_baseline_s > 0.0 => {
+            visual_inertial_velocity(spline, from.timestamp_ns, input.velocity_baseline_s, input, &g).unwrap_or(v_const)
+        }
         (Some(_), Ok(s)) => s.velocity_in_world_m_s,
         _ => v_const,
     };
@@ -135,6 +180,7 @@ impl super::TrgsSlam {
             gravity_m_s2: (self.imu_initialised && !after_lost).then(|| self.imu_state.gravity.gravity_m_s2()),
             biases: self.biases,
             extrinsics: &self.extrinsics,
+            velocity_baseline_s: self.config.tracking.imu_velocity_baseline_s,
         };
         // Predict two knots past the needed end, so that every new control point is pinned by
         // predictions (the last one of a spline ending at `end` would carry only B = 1/6).
@@ -208,8 +254,14 @@ mod tests {
         let before = StampedPose { timestamp_ns: 0, pose: pose([0.0, 0.0, 0.0], 0.0) };
         let from = StampedPose { timestamp_ns: 100_000_000, pose: pose([0.1, 0.0, 0.0], 0.05) };
         let extrinsics = ImuExtrinsics { camera_from_imu: Pose::identity(), timeshift_cam_imu_s: 0.0 };
-        let none =
-            PredictionInput { samples: &[], use_gyro: true, gravity_m_s2: None, biases: ImuBiases::default(), extrinsics: &extrinsics };
+        let none = PredictionInput {
+            samples: &[],
+            use_gyro: true,
+            gravity_m_s2: None,
+            biases: ImuBiases::default(),
+            extrinsics: &extrinsics,
+            velocity_baseline_s: 0.0,
+        };
         let p = predict(&spline, &before, &from, 200_000_000, 5_000_000, &none);
         let last = p.last().unwrap();
         assert_eq!(last.timestamp_ns, 200_000_000);
@@ -227,5 +279,53 @@ mod tests {
         let with = PredictionInput { samples: &samples, biases, ..none };
         let p = predict(&spline, &before, &from, 200_000_000, 5_000_000, &with);
         assert!((p.last().unwrap().pose.rotation.euler_angles().2 - (0.05 + 0.15)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn visual_inertial_velocity_recovers_the_spline_velocity_from_positions_and_the_accelerometer() {
+        use crate::trajectory::ControlPoint;
+        use nalgebra::Rotation3;
+        // A curving, accelerating, turning camera; the IMU (identity extrinsic) measures it exactly.
+        let points: Vec<ControlPoint> = (0..40)
+            .map(|k| {
+                let t = k as f64 * 0.05;
+                ControlPoint {
+                    rotation: Rotation3::from_euler_angles(0.1 * t, -0.2 * t, 0.6 * t),
+                    position_m: Vector3::new(0.8 * t + 0.3 * t * t, (3.0 * t).sin() * 0.4, 0.1 * t * t * t),
+                }
+            })
+            .collect();
+        let spline = UniformPoseSpline::new(0, 50_000_000, points).unwrap();
+        let g = Vector3::new(0.0, 0.0, -9.80665);
+        let samples: Vec<ImuSample> = (0..=700)
+            .map(|k| {
+                let t = k * 2_500_000;
+                let s = spline.sample(t).unwrap();
+                let r_wc = s.world_from_camera.rotation.to_rotation_matrix();
+                ImuSample {
+                    timestamp_ns: t,
+                    gyro_rad_s: Vector3::zeros(),
+                    accel_m_s2: r_wc.transpose() * (s.acceleration_in_world_m_s2 - g),
+                }
+            })
+            .collect();
+        let extrinsics = ImuExtrinsics { camera_from_imu: Pose::identity(), timeshift_cam_imu_s: 0.0 };
+        let input = PredictionInput {
+            samples: &samples,
+            use_gyro: true,
+            gravity_m_s2: Some(g),
+            biases: ImuBiases::default(),
+            extrinsics: &extrinsics,
+            velocity_baseline_s: 0.2,
+        };
+        let t_ns = 1_500_000_000;
+        let truth = spline.sample(t_ns).unwrap().velocity_in_world_m_s;
+        let estimate = visual_inertial_velocity(&spline, t_ns, 0.2, &input, &g).unwrap();
+        // The chord alone, (p(t) − p(t − T))/T, misses by the acceleration's moment.
+        let chord = (spline.pose(t_ns).unwrap().translation.vector - spline.pose(t_ns - 200_000_000).unwrap().translation.vector) / 0.2;
+        eprintln!("velocity error {:.2e} m/s (chord {:.2e}) at |v| {:.3}", (estimate - truth).norm(), (chord - truth).norm(), truth.norm());
+        assert!((estimate - truth).norm() < 2e-3 * truth.norm(), "{estimate} against {truth}");
+        assert!((chord - truth).norm() > 20.0 * (estimate - truth).norm());
+        assert!(visual_inertial_velocity(&spline, 100_000_000, 0.2, &input, &g).is_none(), "the baseline starts before the spline");
     }
 }
