@@ -40,18 +40,28 @@ pub struct SamplingOverride {
     pub max_motion_px_per_sample: f64,
 }
 
-/// Runs `scenario` `runs` times at `width`×`height` with `frames` frames and `threads` threads
-/// (with `sampling`'s plan instead of the scenario's, when given).
-pub fn run(
-    scenario: &Path,
-    width: usize,
-    height: usize,
-    frames: usize,
-    runs: usize,
-    threads: usize,
-    sampling: Option<SamplingOverride>,
-) -> Result<BenchResult> {
+/// One configuration of `isotherm bench`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BenchConfig {
+    /// Image width, px.
+    pub width: usize,
+    /// Image height, px.
+    pub height: usize,
+    /// Frames per run.
+    pub frames: usize,
+    /// Rayon threads.
+    pub threads: usize,
+    /// Where the camera is rendered.
+    pub backend: isotherm_sim::render::RenderBackend,
+    /// A plan instead of the scenario's own.
+    pub sampling: Option<SamplingOverride>,
+}
+
+/// Runs `scenario` `runs` times in configuration `config`.
+pub fn run(scenario: &Path, config: &BenchConfig, runs: usize) -> Result<BenchResult> {
+    let BenchConfig { width, height, frames, threads, backend, sampling } = *config;
     let mut loaded = crate::harness::scenario::HarnessScenario::load(scenario)?.loaded;
+    loaded.scenario.camera.render.backend = backend;
     if let Some(o) = sampling {
         loaded.scenario.camera.microbolometer.sampling = o.sampling;
         loaded.scenario.camera.microbolometer.max_motion_px_per_sample = o.max_motion_px_per_sample;

@@ -39,6 +39,9 @@ pub enum SimError {
         /// The error.
         source: std::io::Error,
     },
+    /// The GPU backend: no adapter, a shader the device refuses, a failed dispatch.
+    #[error("GPU renderer: {0}")]
+    Gpu(String),
     /// Sequence IO error.
     #[error(transparent)]
     Sequence(#[from] isotherm_sequence::Error),

@@ -236,13 +236,13 @@ fn write_camera(
         // on, so the delivered frames do not depend on which drop); only its thermal outputs
         // are not written. The depth sensor is a device of its own and still delivers.
         let delivered = !is_dropped;
-        let frame = camera.frame(k);
+        let frame = camera.frame(k)?;
         let t_mid = frame.readout.mid_s(w, h);
         let stamp_ns = seconds_to_ns(t_mid - timeshift_s);
         let filename = frame_file_name(k, "png");
         let mid_pose = camera.rig.trajectory.pose(t_mid);
-        let (exact_z, cos_incidence) = camera.depth(&mid_pose, t_mid);
-        let sharp = scenario.output.ground_truth_images.then(|| camera.sharp(&frame.readout));
+        let (exact_z, cos_incidence) = camera.depth(&mid_pose, t_mid)?;
+        let sharp = if scenario.output.ground_truth_images { Some(camera.sharp(&frame.readout)?) } else { None };
         let raw = GrayImageU16 { width: w, height: h, data: frame.counts };
         if delivered {
             summary.nuc_frames += usize::from(frame.frozen);

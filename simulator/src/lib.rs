@@ -17,6 +17,7 @@ pub mod dropouts;
 pub mod error;
 pub mod fpn;
 pub mod generate;
+pub mod gpu;
 pub mod imu;
 pub mod jet;
 pub mod microbolometer;

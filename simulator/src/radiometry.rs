@@ -127,6 +127,11 @@ impl BandRadiance {
         self.radiance_and_derivative(temperature_k).0
     }
 
+    /// The Hermite table: (L, dL/dT) at 150, 151, …, 1500 K (the GPU renderer uploads it).
+    pub(crate) fn table(&self) -> &[[f64; 2]] {
+        &self.table
+    }
+
     /// (L(T), dL/dT) by cubic Hermite interpolation of the table (direct integration outside it).
     pub fn radiance_and_derivative(&self, temperature_k: f64) -> (f64, f64) {
         let x = (temperature_k - TABLE_MIN_K) / TABLE_STEP_K;

@@ -25,6 +25,17 @@ pub enum ReflectionMode {
     Hemisphere,
 }
 
+/// Where the camera's rays are cast and the microbolometer integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RenderBackend {
+    /// Rayon over the CPU's cores, in f64 (the reference).
+    #[default]
+    Cpu,
+    /// A wgpu compute device (Vulkan), in f32 ([`crate::gpu`]): environment reflections only.
+    Wgpu,
+}
+
 /// `[camera.render]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -41,6 +52,9 @@ pub struct RenderConfig {
     /// Side of the stratified sub-pixel grid (samples per pixel = grid²).
     #[serde(default = "one")]
     pub subpixel_grid: usize,
+    /// CPU (default) or wgpu.
+    #[serde(default)]
+    pub backend: RenderBackend,
 }
 
 fn default_hemisphere_samples() -> usize {
@@ -60,6 +74,7 @@ impl Default for RenderConfig {
             hemisphere_samples: default_hemisphere_samples(),
             max_bounces: default_bounces(),
             subpixel_grid: 1,
+            backend: RenderBackend::Cpu,
         }
     }
 }

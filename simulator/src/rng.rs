@@ -77,6 +77,11 @@ impl RandomStream {
         Self { key: mix(self.key ^ mix(id.wrapping_add(0x632B_E59B_D9B4_E019))) }
     }
 
+    /// The stream's 64-bit key (the GPU renderer evaluates the same draws).
+    pub(crate) fn key(self) -> u64 {
+        self.key
+    }
+
     /// A raw 64-bit draw.
     #[inline]
     pub fn bits(self, index: u64) -> u64 {

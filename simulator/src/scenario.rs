@@ -271,6 +271,12 @@ impl Scenario {
                     "need subpixel_grid in 1..=8, hemisphere_samples >= 1, max_bounces <= 8",
                 ));
             }
+            if r.backend == crate::render::RenderBackend::Wgpu && r.reflection == crate::render::ReflectionMode::Hemisphere {
+                return Err(SimError::config(
+                    "camera.render.backend",
+                    "the wgpu backend renders reflection = \"environment\" only (hemisphere sampling runs on the CPU backend)",
+                ));
+            }
             let f = &c.fpn;
             if [f.column_counts_per_k, f.shading_counts_per_k, f.pixel_counts_per_k, f.global_counts_per_k].iter().any(|v| !v.is_finite()) {
                 return Err(SimError::config("camera.fpn", "FPN amplitudes must be finite"));

@@ -7,11 +7,12 @@ use crate::adc::Adc;
 use crate::camera::{PinholeRadtan, RayTable};
 use crate::error::Result;
 use crate::fpn::FixedPatternNoise;
+use crate::gpu::{GpuCamera, IntervalPlan, ShutterSpan};
 use crate::microbolometer::{step_time, FocalPlane, Incident, IncidentSource, Sampling};
 use crate::noise::{PixelDefect, TemporalNoise};
 use crate::nuc::{NucController, SensorTemperature};
 use crate::radiometry::BandRadiance;
-use crate::render::Renderer;
+use crate::render::{RenderBackend, Renderer};
 use crate::rolling_shutter::Readout;
 use crate::scenario::CameraConfig;
 use crate::scene::Scene;
@@ -149,6 +150,14 @@ pub struct ThermalFrame {
     pub counts: Vec<u16>,
 }
 
+/// Where the focal plane is integrated.
+enum Integrator {
+    /// On the CPU's cores (f64).
+    Cpu(FocalPlane),
+    /// On a wgpu device (f32; [`crate::gpu`]), with the edge probes counted so far.
+    Gpu { camera: Box<GpuCamera>, edge_probes: u64 },
+}
+
 /// The stateful camera: focal-plane filter, FPN, sensor temperature and NUC.
 pub struct ThermalCamera<'a> {
     /// Geometry and renderer.
@@ -161,7 +170,7 @@ pub struct ThermalCamera<'a> {
     sensor: SensorTemperature,
     nuc: NucController,
     noise: TemporalNoise,
-    plane: FocalPlane,
+    plane: Integrator,
     render_index: u64,
     min_depth_m: f64,
     last_depth: Option<DepthSnapshot>,
@@ -193,9 +202,19 @@ impl<'a> ThermalCamera<'a> {
         let nuc = NucController::new(&config.nuc, &sensor)?;
         let noise = TemporalNoise::new(&config.noise, n_pixels, seed)?;
         let initial_pose = trajectory.pose(0.0);
-        let initial: Vec<Incident> =
-            (0..rig.rays.samples.len()).into_par_iter().map(|sub| rig.incident(sub, &initial_pose, 0.0, 0)).collect();
-        let plane = FocalPlane::new(camera.width, rig.rays.samples_per_pixel, config.microbolometer.tau_s, 0.0, initial);
+        let plane = match config.render.backend {
+            RenderBackend::Cpu => {
+                let initial: Vec<Incident> =
+                    (0..rig.rays.samples.len()).into_par_iter().map(|sub| rig.incident(sub, &initial_pose, 0.0, 0)).collect();
+                Integrator::Cpu(FocalPlane::new(camera.width, rig.rays.samples_per_pixel, config.microbolometer.tau_s, 0.0, initial))
+            }
+            RenderBackend::Wgpu => {
+                let size = [camera.width, camera.height];
+                let mut gpu = GpuCamera::new(scene, band, &rig.rays, size, &config.render, &config.microbolometer)?;
+                gpu.steady(&initial_pose, 0.0)?;
+                Integrator::Gpu { camera: Box::new(gpu), edge_probes: 0 }
+            }
+        };
         let fpn = FixedPatternNoise::new(&config.fpn, camera.width, camera.height, seed);
         Ok(Self {
             rig,
@@ -248,15 +267,23 @@ impl<'a> ThermalCamera<'a> {
         }
     }
 
+    /// The wgpu adapter the camera renders on (None: the CPU backend).
+    pub fn gpu_adapter(&self) -> Option<&str> {
+        match &self.plane {
+            Integrator::Cpu(_) => None,
+            Integrator::Gpu { camera, .. } => Some(camera.adapter()),
+        }
+    }
+
     /// Simulates frame `k` (readout starting at k / rate).
-    pub fn frame(&mut self, k: usize) -> ThermalFrame {
+    pub fn frame(&mut self, k: usize) -> Result<ThermalFrame> {
         let (c, m) = (self.config, &self.config.microbolometer);
         let (w, h) = (self.rig.camera.width, self.rig.camera.height);
         let t_k = k as f64 / c.rate_hz;
         let t_next = (k + 1) as f64 / c.rate_hz;
         let frozen = self.nuc.update(t_k, &self.sensor);
         let readout = Readout { first_row_s: t_k, line_time_s: m.line_time_s, pixel_time_s: m.pixel_time_s };
-        let signal = self.integrate(&readout, t_next);
+        let signal = self.integrate(&readout, t_next)?;
         let t_mid = readout.mid_s(w, h);
         let offsets = self.fpn.offsets(self.nuc.drift_k(t_mid, &self.sensor), self.nuc.current.index);
         let counts = match (&self.last_counts, frozen) {
@@ -264,11 +291,11 @@ impl<'a> ThermalCamera<'a> {
             _ => self.quantise(k, &signal, &offsets),
         };
         self.last_counts = Some(counts.clone());
-        ThermalFrame { readout, frozen, signal, offsets, counts }
+        Ok(ThermalFrame { readout, frozen, signal, offsets, counts })
     }
 
     /// Runs the focal plane over [readout start, t_next) and returns each pixel's signal.
-    fn integrate(&mut self, readout: &Readout, t_next: f64) -> Vec<f64> {
+    fn integrate(&mut self, readout: &Readout, t_next: f64) -> Result<Vec<f64>> {
         let (m, camera) = (&self.config.microbolometer, &self.rig.camera);
         let t_k = readout.first_row_s;
         let focal_px = camera.intrinsics[0].max(camera.intrinsics[1]);
@@ -289,25 +316,61 @@ impl<'a> ThermalCamera<'a> {
             }
             _ => vec![global as u32; camera.width * camera.height],
         };
-        let mut signal = vec![f64::NAN; camera.width * camera.height];
         let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
-        let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
         let n = global as u32;
+        let plane_time_s = match &self.plane {
+            Integrator::Cpu(plane) => plane.time_s(),
+            Integrator::Gpu { camera, .. } => camera.time_s(),
+        };
         let mut times: Vec<f64> = (1..=n).map(|j| step_time(t_k, t_next, j, n)).collect();
-        times.insert(0, self.plane.time_s());
-        let poses = std::iter::once(self.rig.trajectory.pose(t_k)).chain(times[1..].iter().map(|&t| self.rig.trajectory.pose(t))).collect();
-        let source = IntervalSource { rig: &self.rig, times, poses, first_render_index: self.render_index, shutter: &shutter };
-        let samples_before = self.plane.samples_taken();
-        self.plane.advance(t_k, t_next, &steps, n, readout, &source, &mut signal);
+        times.insert(0, plane_time_s);
+        let poses: Vec<Pose> =
+            std::iter::once(self.rig.trajectory.pose(t_k)).chain(times[1..].iter().map(|&t| self.rig.trajectory.pose(t))).collect();
         self.render_index += u64::from(n);
         self.renders += global;
-        self.primary_rays += self.plane.samples_taken() - samples_before;
-        signal
+        match &mut self.plane {
+            Integrator::Cpu(plane) => {
+                let mut signal = vec![f64::NAN; camera.width * camera.height];
+                let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
+                let first_render_index = self.render_index - u64::from(n);
+                let source = IntervalSource { rig: &self.rig, times, poses, first_render_index, shutter: &shutter };
+                let samples_before = plane.samples_taken();
+                plane.advance(t_k, t_next, &steps, n, readout, &source, &mut signal);
+                self.primary_rays += plane.samples_taken() - samples_before;
+                Ok(signal)
+            }
+            Integrator::Gpu { camera: gpu, edge_probes } => {
+                let overlaps = event.start_s < t_next && event.end_s > plane_time_s;
+                let shutter = overlaps.then(|| ShutterSpan {
+                    start_s: event.start_s,
+                    end_s: event.end_s,
+                    radiance_start: band.radiance(sensor.at(plane_time_s)),
+                    radiance_end: band.radiance(sensor.at(t_next)),
+                });
+                let plan = IntervalPlan {
+                    t_first_s: t_k,
+                    t_end_s: t_next,
+                    steps: &steps,
+                    fine_steps: n,
+                    readout,
+                    grid_times_s: &times,
+                    grid_poses: &poses,
+                    shutter,
+                };
+                let (signal, counts) = gpu.advance(&plan)?;
+                self.primary_rays += counts.samples;
+                *edge_probes += counts.probes;
+                Ok(signal)
+            }
+        }
     }
 
     /// Rays spent locating edge crossings so far (included in `primary_rays`).
     pub fn edge_probes(&self) -> u64 {
-        self.plane.edge_probes()
+        match &self.plane {
+            Integrator::Cpu(plane) => plane.edge_probes(),
+            Integrator::Gpu { edge_probes, .. } => *edge_probes,
+        }
     }
 
     /// Gain, FPN, temporal noise, defects and quantisation. The residual gain g acts on the
@@ -338,19 +401,25 @@ impl<'a> ThermalCamera<'a> {
 
     /// Exact depth and incidence cosines at `t_s` (global shutter); also sets the depth bound
     /// that the next frame's sampler uses.
-    pub fn depth(&mut self, pose: &Pose, t_s: f64) -> (Vec<f32>, Vec<f32>) {
-        let (z, cos) = self.rig.render_depth(pose, t_s);
+    pub fn depth(&mut self, pose: &Pose, t_s: f64) -> Result<(Vec<f32>, Vec<f32>)> {
+        let (z, cos) = match &self.plane {
+            Integrator::Cpu(_) => self.rig.render_depth(pose, t_s),
+            Integrator::Gpu { camera, .. } => camera.depth(pose, t_s)?,
+        };
         self.primary_rays += z.len() as u64;
         self.min_depth_m = f64::from(z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
         self.last_depth = Some(DepthSnapshot { time_s: t_s, world_from_camera: *pose, depth_m: z.clone() });
-        (z, cos)
+        Ok((z, cos))
     }
 
     /// Sharp radiance at every pixel's readout time (ground truth).
-    pub fn sharp(&mut self, readout: &Readout) -> Vec<f32> {
-        let image = self.rig.render_rolling(readout, self.render_index);
+    pub fn sharp(&mut self, readout: &Readout) -> Result<Vec<f32>> {
+        let image = match &self.plane {
+            Integrator::Cpu(_) => self.rig.render_rolling(readout, self.render_index),
+            Integrator::Gpu { camera, .. } => camera.sharp(readout, self.rig.trajectory)?,
+        };
         self.render_index += 1;
         self.primary_rays += self.rig.rays.samples.len() as u64;
-        image
+        Ok(image)
     }
 }

@@ -19,23 +19,58 @@ pub struct BenchArgs {
     /// px (1.0: the plan before per-pixel sampling), runs alternating, and print the ratio.
     #[arg(long, value_name = "MOTION_PX")]
     vs_global: Option<f64>,
+    /// Render on `cpu` (1 thread and all cores) or on `wgpu` (all cores for the CPU-side
+    /// work), the CPU backend on all cores measured alongside as the baseline.
+    #[arg(long, value_enum, default_value_t = BackendArg::Cpu)]
+    backend: BackendArg,
+    /// Resolutions, WIDTHxHEIGHT.
+    #[arg(long, value_delimiter = ',', default_values_t = ["320x256".to_string(), "640x512".to_string()])]
+    resolutions: Vec<String>,
+}
+
+fn resolution(text: &str) -> Result<(usize, usize)> {
+    let parsed = text.split_once('x').and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)));
+    match parsed {
+        Some((w, h)) if w > 0 && h > 0 => Ok((w, h)),
+        _ => anyhow::bail!("--resolutions: {text:?} is not WIDTHxHEIGHT"),
+    }
 }
 
 impl BenchArgs {
     pub fn run(self) -> Result<()> {
+        use isotherm::bench::{BenchConfig, BenchResult};
+        use isotherm_sim::render::RenderBackend;
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        println!("| resolution | threads | plan | frames/s (median of {}) | Mrays/s (mean) | runs (s) | speed-up vs global |\n|---|---|---|---|---|---|---|", self.runs);
-        let baseline = self.vs_global.map(|m| isotherm::bench::SamplingOverride {
+        let resolutions: Vec<(usize, usize)> = self.resolutions.iter().map(|r| resolution(r)).collect::<Result<_>>()?;
+        if self.backend == BackendArg::Wgpu {
+            println!("wgpu adapter: {}", isotherm_sim::gpu::probe()?);
+        }
+        println!(
+            "| resolution | backend | threads | plan | frames/s (median of {}) | Mrays/s (mean) | runs (s) | speed-up |\n|---|---|---|---|---|---|---|---|",
+            self.runs
+        );
+        let global = self.vs_global.map(|m| isotherm::bench::SamplingOverride {
             sampling: isotherm_sim::microbolometer::Sampling::Global,
             max_motion_px_per_sample: m,
         });
-        for (w, h) in [(320, 256), (640, 512)] {
-            for threads in [1, cores] {
-                let plans: Vec<Option<isotherm::bench::SamplingOverride>> = std::iter::once(None).chain(baseline.map(Some)).collect();
-                let mut results: Vec<isotherm::bench::BenchResult> = Vec::new();
+        for (width, height) in resolutions {
+            // Each group: the measured configuration first, its baseline after; runs alternate.
+            let base = BenchConfig { width, height, frames: self.frames, threads: cores, backend: RenderBackend::Cpu, sampling: None };
+            let groups: Vec<Vec<BenchConfig>> = match self.backend {
+                BackendArg::Wgpu => vec![vec![BenchConfig { backend: RenderBackend::Wgpu, ..base }, base]],
+                BackendArg::Cpu => [1, cores]
+                    .iter()
+                    .map(|&threads| {
+                        let c = BenchConfig { threads, ..base };
+                        std::iter::once(c).chain(global.map(|g| BenchConfig { sampling: Some(g), ..c })).collect()
+                    })
+                    .collect(),
+            };
+            for configs in groups {
+                let mut results: Vec<BenchResult> = Vec::new();
                 for run in 0..self.runs.max(1) {
-                    for (i, plan) in plans.iter().enumerate() {
-                        let r = isotherm::bench::run(&self.scenario, w, h, self.frames, 1, threads, *plan)?;
+                    for (i, config) in configs.iter().enumerate() {
+                        let r = isotherm::bench::run(&self.scenario, config, 1)?;
                         if run == 0 {
                             results.push(r);
                         } else {
@@ -44,17 +79,24 @@ impl BenchArgs {
                         }
                     }
                 }
-                let fps = |r: &isotherm::bench::BenchResult| self.frames as f64 / isotherm::bench::median(r.runs_s.clone());
-                let scenario_fps = fps(&results[0]);
-                for (i, r) in results.iter().enumerate() {
+                let fps = |r: &BenchResult| self.frames as f64 / isotherm::bench::median(r.runs_s.clone());
+                for (config, r) in configs.iter().zip(&results) {
                     let runs_s: Vec<String> = r.runs_s.iter().map(|t| format!("{t:.2}")).collect();
-                    let plan = if i == 0 { "scenario".to_string() } else { format!("global {} px", self.vs_global.unwrap_or_default()) };
-                    let ratio = if i == 0 { "1.00".to_string() } else { format!("{:.2}", scenario_fps / fps(r)) };
+                    let plan = match config.sampling {
+                        None => "scenario".to_string(),
+                        Some(g) => format!("global {} px", g.max_motion_px_per_sample),
+                    };
+                    let backend = match config.backend {
+                        RenderBackend::Cpu => "cpu",
+                        RenderBackend::Wgpu => "wgpu",
+                    };
                     println!(
-                        "| {w}x{h} | {threads} | {plan} | {:.2} | {:.2} | {} | {ratio} |",
+                        "| {width}x{height} | {backend} | {} | {plan} | {:.2} | {:.2} | {} | {:.2} |",
+                        config.threads,
                         fps(r),
                         r.rays_per_s / r.runs_s.len() as f64 / 1e6,
-                        runs_s.join(", ")
+                        runs_s.join(", "),
+                        fps(r) / fps(&results[configs.len() - 1]),
                     );
                 }
             }

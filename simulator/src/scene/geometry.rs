@@ -167,14 +167,16 @@ impl BHShape<f64, 3> for Shape {
     }
 }
 
-/// One node of the flattened (skip-link) hierarchy.
+/// One node of the flattened (skip-link) hierarchy: a leaf (`entry_index` = u32::MAX) holds
+/// `shape_index`; an inner node is entered at `entry_index` when its box is hit, else skipped
+/// to `exit_index`.
 #[derive(Debug, Clone, Copy)]
-struct Node {
-    min: Vector3<f64>,
-    max: Vector3<f64>,
-    entry_index: u32,
-    exit_index: u32,
-    shape_index: u32,
+pub(crate) struct Node {
+    pub(crate) min: Vector3<f64>,
+    pub(crate) max: Vector3<f64>,
+    pub(crate) entry_index: u32,
+    pub(crate) exit_index: u32,
+    pub(crate) shape_index: u32,
 }
 
 /// Shapes plus their flattened hierarchy.
@@ -225,6 +227,11 @@ impl Accelerator {
     /// Number of primitives.
     pub fn len(&self) -> usize {
         self.shapes.len()
+    }
+
+    /// The flattened hierarchy and its shapes (the GPU renderer uploads them).
+    pub(crate) fn flat(&self) -> (&[Node], &[Shape]) {
+        (&self.nodes, &self.shapes)
     }
 
     /// Whether there are no primitives.

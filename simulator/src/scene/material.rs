@@ -186,6 +186,21 @@ impl Material {
         Ok(Self { config: config.clone(), octave_streams, texture })
     }
 
+    /// The configuration it was built from.
+    pub(crate) fn config(&self) -> &MaterialConfig {
+        &self.config
+    }
+
+    /// The fBm octaves' stream keys.
+    pub(crate) fn octave_keys(&self) -> impl Iterator<Item = u64> + '_ {
+        self.octave_streams.iter().map(|s| s.key())
+    }
+
+    /// The temperature texture (width, height, kelvin row-major), if any.
+    pub(crate) fn texture(&self) -> Option<(usize, usize, &[f32])> {
+        self.texture.as_ref().map(|t| (t.width, t.height, t.kelvin.as_slice()))
+    }
+
     /// Reflection kind.
     pub fn reflection(&self) -> Reflection {
         self.config.reflection

@@ -418,6 +418,12 @@ impl Scene {
         &self.accelerator
     }
 
+    /// The moving objects' primitives at their rest positions (each `Shape::object` names the
+    /// object whose motion moves it).
+    pub(crate) fn moving_shapes(&self) -> impl Iterator<Item = &Shape> {
+        self.moving.iter().flat_map(|g| &g.shapes)
+    }
+
     /// Whether any object moves.
     pub fn has_moving_objects(&self) -> bool {
         !self.moving.is_empty()

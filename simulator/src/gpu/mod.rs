@@ -1,0 +1,395 @@
+//! The thermal camera on a wgpu compute device (`[camera.render] backend = "wgpu"`): the scene,
+//! the microbolometer's per-pixel integration over each frame interval (the CPU plan's steps,
+//! edge bisection and fine-grid refinement), the rolling-shutter readout, the exact depth and
+//! the sharp radiance, in WGSL (`shaders/sim_scene.wgsl`, `shaders/sim_camera.wgsl`).
+//!
+//! What stays on the CPU: the per-pixel sampling plan (`temporal_sampling`), the trajectory's
+//! poses at the grid times (uploaded; the kernels interpolate between them exactly as the CPU's
+//! `IntervalSource` does), the FPN, noise and quantisation. The focal plane's state lives on the
+//! device between frames. Kernels run in f32 with times relative to each dispatch's base time;
+//! every invocation writes only its own pixel, so runs are byte-identical.
+//!
+//! Not on the GPU: `reflection = "hemisphere"` (the scenario check refuses it).
+
+mod context;
+mod scene_buffers;
+
+use crate::camera::RayTable;
+use crate::error::{Result, SimError};
+use crate::microbolometer::MicrobolometerConfig;
+use crate::radiometry::BandRadiance;
+use crate::render::RenderConfig;
+use crate::rolling_shutter::Readout;
+use crate::scene::Scene;
+use crate::trajectory::Trajectory;
+use bytemuck::{Pod, Zeroable};
+use context::{Context, Kernel};
+use isotherm_sequence::Pose;
+use scene_buffers::{ObjectRecord, SceneBuffers};
+use wgpu::util::DeviceExt;
+
+const WORKGROUP: usize = 64;
+
+/// Opens the device the wgpu backend would use and returns its adapter's name and type (an
+/// error names what is missing).
+pub fn probe() -> Result<String> {
+    Ok(Context::new()?.adapter_name)
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, Pod, Zeroable)]
+struct Params {
+    width: u32,
+    height: u32,
+    spp: u32,
+    n_fine: u32,
+    n_nodes: u32,
+    n_static_shapes: u32,
+    n_moving_shapes: u32,
+    max_bounces: u32,
+    t_start: f32,
+    t_end: f32,
+    first_row: f32,
+    line_time: f32,
+    pixel_time: f32,
+    tau: f32,
+    shutter_start: f32,
+    shutter_end: f32,
+    shutter_l0: f32,
+    shutter_l1: f32,
+    sky_zenith_k: f32,
+    sky_horizon_k: f32,
+    ground_k: f32,
+    reflected_l: f32,
+    air_l: f32,
+    extinction: f32,
+    band_len: u32,
+    n_grid: u32,
+    pose_per_pixel: u32,
+    n_pixels: u32,
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct GridPose {
+    q: [f32; 4],
+    p: [f32; 4],
+}
+
+fn grid_pose(pose: &Pose, t_rel_s: f64) -> GridPose {
+    let q = pose.rotation.quaternion().coords;
+    let p = pose.translation.vector;
+    GridPose { q: [q.x as f32, q.y as f32, q.z as f32, q.w as f32], p: [p.x as f32, p.y as f32, p.z as f32, t_rel_s as f32] }
+}
+
+/// The shutter during an interval: it covers the array over [start_s, end_s) and radiates
+/// `radiance_start` at the interval's start and `radiance_end` at its end (linear between:
+/// the sensor temperature changes by microkelvin within a frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShutterSpan {
+    /// Shutter closes, s.
+    pub start_s: f64,
+    /// Shutter opens, s.
+    pub end_s: f64,
+    /// Its radiance at the interval's start.
+    pub radiance_start: f64,
+    /// Its radiance at the interval's end.
+    pub radiance_end: f64,
+}
+
+/// One frame interval's work for [`GpuCamera::advance`].
+pub struct IntervalPlan<'a> {
+    /// Start of the interval's uniform steps (the frame's readout start), s.
+    pub t_first_s: f64,
+    /// End of the interval, s.
+    pub t_end_s: f64,
+    /// Steps of each pixel.
+    pub steps: &'a [u32],
+    /// Steps of the interval's global grid.
+    pub fine_steps: u32,
+    /// The readout schedule.
+    pub readout: &'a Readout,
+    /// Grid times (the first is the focal plane's current time) and the poses there.
+    pub grid_times_s: &'a [f64],
+    /// Poses at `grid_times_s`.
+    pub grid_poses: &'a [Pose],
+    /// The shutter, where a correction overlaps the interval.
+    pub shutter: Option<ShutterSpan>,
+}
+
+/// Device-side counts of one advance.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct AdvanceCounts {
+    /// Camera-ray samples (step ends and probes).
+    pub samples: u64,
+    /// Of which edge and sub-step probes.
+    pub probes: u64,
+}
+
+struct Buffers {
+    params: wgpu::Buffer,
+    objects: wgpu::Buffer,
+    grid: wgpu::Buffer,
+    steps: wgpu::Buffer,
+    out: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+    grid_capacity: usize,
+}
+
+/// The camera's rays, scene and focal plane on the device.
+pub struct GpuCamera {
+    ctx: Context,
+    buffers: Buffers,
+    base: Params,
+    objects: Vec<ObjectRecord>,
+    timing: Vec<scene_buffers::ObjectTiming>,
+    n_pixels: usize,
+    time_s: f64,
+}
+
+fn storage(ctx: &Context, label: &str, bytes: usize) -> wgpu::Buffer {
+    ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: (bytes as u64).max(16).next_multiple_of(16),
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+fn filled<T: Pod>(ctx: &Context, label: &str, data: &[T]) -> wgpu::Buffer {
+    let mut bytes = bytemuck::cast_slice::<T, u8>(data).to_vec();
+    bytes.resize(bytes.len().max(16).next_multiple_of(16), 0);
+    ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: &bytes,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+    })
+}
+
+impl GpuCamera {
+    /// Uploads the scene and the rays of a `size` = [width, height] camera.
+    pub fn new(
+        scene: &Scene,
+        band: &BandRadiance,
+        rays: &RayTable,
+        size: [usize; 2],
+        render: &RenderConfig,
+        sensor: &MicrobolometerConfig,
+    ) -> Result<Self> {
+        let ctx = Context::new()?;
+        let packed = SceneBuffers::new(scene, band)?;
+        let [width, height] = size;
+        let tau_s = sensor.tau_s;
+        let n_pixels = width * height;
+        let spp = rays.samples_per_pixel;
+        let env = &scene.environment;
+        let base = Params {
+            width: width as u32,
+            height: height as u32,
+            spp: spp as u32,
+            n_nodes: packed.nodes.len() as u32,
+            n_static_shapes: packed.n_static_shapes,
+            n_moving_shapes: packed.shapes.len() as u32 - packed.n_static_shapes,
+            max_bounces: render.max_bounces as u32,
+            tau: tau_s as f32,
+            shutter_start: 1.0,
+            shutter_end: -1.0,
+            sky_zenith_k: env.sky_zenith_k as f32,
+            sky_horizon_k: env.sky_horizon_k as f32,
+            ground_k: env.ground_k as f32,
+            reflected_l: band.radiance(env.reflected_k()) as f32,
+            air_l: band.radiance(env.air_temperature_k) as f32,
+            extinction: env.extinction_per_m as f32,
+            band_len: packed.band_len,
+            n_pixels: n_pixels as u32,
+            ..Params::default()
+        };
+        let ray_data: Vec<[f32; 4]> = rays.samples.iter().chain(&rays.centre).map(|r| [r.x as f32, r.y as f32, r.z as f32, 0.0]).collect();
+        // The interval's grid, or one pose per row (per pixel where columns are read apart) of
+        // the sharp render.
+        let per_pixel_poses = if sensor.pixel_time_s > 0.0 { n_pixels } else { 0 };
+        let grid_capacity = (height + 1).max(sensor.max_samples_per_frame + 2).max(per_pixel_poses);
+        let out_bytes = n_pixels * 16;
+        let params = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("params"),
+            size: std::mem::size_of::<Params>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let nodes = filled(&ctx, "nodes", &packed.nodes);
+        let shapes = filled(&ctx, "shapes", &packed.shapes);
+        let objects = filled(&ctx, "objects", &packed.objects);
+        let floats = filled(&ctx, "floats", &packed.floats);
+        let grid = storage(&ctx, "grid", grid_capacity * std::mem::size_of::<GridPose>());
+        let ray_buffer = filled(&ctx, "rays", &ray_data);
+        let steps = storage(&ctx, "steps", n_pixels * 4);
+        let state = storage(&ctx, "state", n_pixels * 4);
+        let incident = storage(&ctx, "incident", n_pixels * spp * 8);
+        let out = storage(&ctx, "out", out_bytes);
+        let readback = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: (out_bytes as u64).max(16).next_multiple_of(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let all = [&params, &nodes, &shapes, &objects, &floats, &grid, &ray_buffer, &steps, &state, &incident, &out];
+        let entries: Vec<wgpu::BindGroupEntry<'_>> =
+            all.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
+        let bind =
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("simulator"), layout: &ctx.layout, entries: &entries });
+        let buffers = Buffers { params, objects, grid, steps, out, readback, bind, grid_capacity };
+        Ok(Self { ctx, buffers, base, objects: packed.objects, timing: packed.timing, n_pixels, time_s: 0.0 })
+    }
+
+    /// The adapter's name and type.
+    pub fn adapter(&self) -> &str {
+        &self.ctx.adapter_name
+    }
+
+    /// The focal plane's current time, s.
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    /// Writes the per-dispatch inputs: parameters, the objects at `base_s`, and the grid.
+    fn upload(&self, params: &Params, base_s: f64, grid: &[GridPose]) -> Result<()> {
+        if grid.len() > self.buffers.grid_capacity {
+            return Err(SimError::Gpu(format!("{} poses in one dispatch, capacity {}", grid.len(), self.buffers.grid_capacity)));
+        }
+        let objects: Vec<ObjectRecord> = self.objects.iter().zip(&self.timing).map(|(o, t)| o.at(t, base_s)).collect();
+        let queue = &self.ctx.queue;
+        queue.write_buffer(&self.buffers.params, 0, bytemuck::bytes_of(params));
+        if !objects.is_empty() {
+            queue.write_buffer(&self.buffers.objects, 0, bytemuck::cast_slice(&objects));
+        }
+        queue.write_buffer(&self.buffers.grid, 0, bytemuck::cast_slice(grid));
+        Ok(())
+    }
+
+    /// Runs `kernel` over every pixel and returns the `out` records (4 words per pixel), or
+    /// nothing for the steady state.
+    fn run(&self, kernel: Kernel, read: bool) -> Result<Vec<[u32; 4]>> {
+        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(kernel_label(kernel)) });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
+            pass.set_pipeline(self.ctx.pipeline(kernel));
+            pass.set_bind_group(0, &self.buffers.bind, &[]);
+            pass.dispatch_workgroups(self.n_pixels.div_ceil(WORKGROUP) as u32, 1, 1);
+        }
+        let bytes = (self.n_pixels * 16) as u64;
+        if read {
+            enc.copy_buffer_to_buffer(&self.buffers.out, 0, &self.buffers.readback, 0, bytes);
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        if !read {
+            return Ok(Vec::new());
+        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        self.buffers.readback.map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
+            let _ = tx.send(r);
+        });
+        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| SimError::Gpu(format!("waiting for the device: {e}")))?;
+        rx.recv()
+            .map_err(|_| SimError::Gpu("the readback was never mapped".into()))?
+            .map_err(|e| SimError::Gpu(format!("mapping the readback: {e}")))?;
+        let records = {
+            let view = self.buffers.readback.get_mapped_range(0..bytes).map_err(|e| SimError::Gpu(format!("reading back: {e}")))?;
+            bytemuck::pod_collect_to_vec::<u8, [u32; 4]>(&view)
+        };
+        self.buffers.readback.unmap();
+        Ok(records)
+    }
+
+    /// Steady state on the view from `pose` at `t_s`: every sample's incident radiance, the
+    /// filter at their mean; the focal plane's time becomes `t_s`.
+    pub fn steady(&mut self, pose: &Pose, t_s: f64) -> Result<()> {
+        self.upload(&Params { n_grid: 1, ..self.base }, t_s, &[grid_pose(pose, 0.0)])?;
+        self.run(Kernel::Steady, false)?;
+        self.time_s = t_s;
+        Ok(())
+    }
+
+    /// Advances the focal plane over one interval and returns each pixel's signal (NaN where
+    /// its readout time is not in the interval) and the rays cast.
+    pub fn advance(&mut self, plan: &IntervalPlan) -> Result<(Vec<f64>, AdvanceCounts)> {
+        let base = plan.t_first_s;
+        let rel = |t: f64| (t - base) as f32;
+        let (shutter_start, shutter_end, shutter_l0, shutter_l1) = match plan.shutter {
+            Some(s) => (rel(s.start_s), rel(s.end_s), s.radiance_start as f32, s.radiance_end as f32),
+            None => (1.0, -1.0, 0.0, 0.0),
+        };
+        let params = Params {
+            n_fine: plan.fine_steps,
+            t_start: rel(self.time_s),
+            t_end: rel(plan.t_end_s),
+            first_row: rel(plan.readout.first_row_s),
+            line_time: plan.readout.line_time_s as f32,
+            pixel_time: plan.readout.pixel_time_s as f32,
+            shutter_start,
+            shutter_end,
+            shutter_l0,
+            shutter_l1,
+            n_grid: plan.grid_times_s.len() as u32,
+            ..self.base
+        };
+        let grid: Vec<GridPose> = plan.grid_times_s.iter().zip(plan.grid_poses).map(|(&t, p)| grid_pose(p, t - base)).collect();
+        self.upload(&params, base, &grid)?;
+        self.ctx.queue.write_buffer(&self.buffers.steps, 0, bytemuck::cast_slice(plan.steps));
+        let records = self.run(Kernel::Advance, true)?;
+        self.time_s = plan.t_end_s;
+        let mut counts = AdvanceCounts::default();
+        let signal = records
+            .iter()
+            .map(|r| {
+                counts.samples += u64::from(r[1]) + u64::from(r[2]);
+                counts.probes += u64::from(r[2]);
+                f64::from(f32::from_bits(r[0]))
+            })
+            .collect();
+        Ok((signal, counts))
+    }
+
+    /// Exact z depth and incidence cosine at the pixel centres from `pose` at `t_s`.
+    pub fn depth(&self, pose: &Pose, t_s: f64) -> Result<(Vec<f32>, Vec<f32>)> {
+        self.upload(&Params { n_grid: 1, ..self.base }, t_s, &[grid_pose(pose, 0.0)])?;
+        let records = self.run(Kernel::Depth, true)?;
+        Ok(records.iter().map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip())
+    }
+
+    /// Sharp radiance with every row (or pixel) at its own readout time and pose.
+    pub fn sharp(&self, readout: &Readout, trajectory: &Trajectory) -> Result<Vec<f32>> {
+        let (w, h) = (self.base.width as usize, self.base.height as usize);
+        let base = readout.first_row_s;
+        let per_pixel = readout.pixel_time_s != 0.0;
+        let times: Vec<f64> = if per_pixel {
+            (0..w * h).map(|i| readout.time_s(i % w, i / w)).collect()
+        } else {
+            (0..h).map(|r| readout.time_s(0, r)).collect()
+        };
+        let grid: Vec<GridPose> = times.iter().map(|&t| grid_pose(&trajectory.pose(t), t - base)).collect();
+        self.upload(&Params { n_grid: grid.len() as u32, pose_per_pixel: u32::from(per_pixel), ..self.base }, base, &grid)?;
+        let records = self.run(Kernel::Sharp, true)?;
+        Ok(records.iter().map(|r| f32::from_bits(r[0])).collect())
+    }
+}
+
+fn kernel_label(k: Kernel) -> &'static str {
+    match k {
+        Kernel::Steady => "steady",
+        Kernel::Advance => "advance",
+        Kernel::Depth => "depth",
+        Kernel::Sharp => "sharp",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The kernels compile on the device (lavapipe in CI); the frame-level comparison with the
+    /// CPU backend is `tests/gpu_simulator.rs`.
+    #[test]
+    fn the_kernels_compile_on_the_device() {
+        let name = super::probe().unwrap();
+        assert!(!name.is_empty());
+    }
+}

@@ -1,0 +1,146 @@
+//! The simulator's wgpu backend (`[camera.render] backend = "wgpu"`) against its CPU backend,
+//! on a real Vulkan device where there is one and on Mesa's software device lavapipe in CI
+//! (`tests/run.sh` installs it; these tests fail, never skip, without an adapter):
+//! - the microbolometer signal (τ blur, rolling shutter, per-pixel temporal sampling, edge
+//!   bisection), the sharp radiance and the depth equal the CPU's within 1e-4 relative on the
+//!   office (a handheld orbit with a warm monitor, mirror-like surfaces) and on a procedural room
+//!   (noise and gradient fields), apart from the few pixels whose f32 rays take the other side of
+//!   an edge (counted and bounded);
+//! - the GPU's outputs are byte-identical across runs.
+
+mod common;
+use common::TempDir;
+use isotherm_sequence::{layout, Sequence};
+use isotherm_sim::generate::{generate, GenerateOptions, GenerateSummary};
+
+fn scenario(scene_table: &str, backend: &str, size: [usize; 2]) -> String {
+    format!(
+        r#"
+name = "gpu-vs-cpu"
+seed = 7
+duration_s = 1.0
+{scene_table}
+[trajectory]
+speed = "medium"
+[trajectory.orbit]
+center_m = [0.0, 0.0, 0.9]
+radius_m = 2.2
+height_m = 1.5
+period_s = 20.0
+phase_deg = -90.0
+[trajectory.handheld]
+translation_rms_m = 0.006
+rotation_rms_deg = 0.6
+bandwidth_hz = 2.5
+[camera]
+rate_hz = 30.0
+width = {}
+height = {}
+hfov_deg = 50.0
+[camera.microbolometer]
+tau_s = 0.008
+line_time_s = {}
+[camera.render]
+backend = "{backend}"
+[depth]
+enabled = true
+[output]
+rosbag = false
+"#,
+        size[0],
+        size[1],
+        27.8e-6 * 256.0 / size[1] as f64
+    )
+}
+
+fn run(dir: &TempDir, name: &str, text: &str, frames: usize) -> (Sequence, GenerateSummary) {
+    let path = dir.write(&format!("{name}.toml"), text);
+    let loaded = isotherm::harness::scenario::HarnessScenario::load(&path).unwrap().loaded;
+    let out = dir.path().join(name);
+    let summary =
+        generate(&loaded, &GenerateOptions { out: out.clone(), force: true, seed: None, frames: Some(frames) }, &|_, _| {}).unwrap();
+    (Sequence::open(&out).unwrap(), summary)
+}
+
+/// Relative differences of two images: (median, 99.9th percentile, largest, fraction above 1e-4).
+fn relative(a: &[f32], b: &[f32]) -> (f64, f64, f64, f64) {
+    let mut d: Vec<f64> = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .map(|(x, y)| (f64::from(*x) - f64::from(*y)).abs() / f64::from(y.abs()).max(1e-12))
+        .collect();
+    assert!(d.len() * 10 > a.len() * 9, "fewer than 90 % of the pixels are finite in both");
+    d.sort_by(f64::total_cmp);
+    let above = d.iter().filter(|v| **v > 1e-4).count() as f64 / d.len() as f64;
+    (d[d.len() / 2], d[(d.len() * 999) / 1000], d[d.len() - 1], above)
+}
+
+/// Every file under `dir`, sorted.
+fn files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = entry.path();
+        if p.is_dir() {
+            out.extend(files(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out.sort();
+    out
+}
+
+/// CPU against GPU over `frames` frames of `scene_table` (+ `extra` tables); returns the GPU
+/// sequence's folder.
+fn compare(dir: &TempDir, scene_table: &str, extra: &str, label: &str, frames: usize) -> std::path::PathBuf {
+    let size = [96, 72];
+    let (cpu, cpu_summary) = run(dir, "cpu", &(scenario(scene_table, "cpu", size) + extra), frames);
+    let (gpu, gpu_summary) = run(dir, "gpu", &(scenario(scene_table, "wgpu", size) + extra), frames);
+    eprintln!("{label}: rays CPU {} GPU {}, NUC frames {}", cpu_summary.primary_rays, gpu_summary.primary_rays, gpu_summary.nuc_frames);
+    for k in (1..frames).step_by(2) {
+        for folder in [layout::GT_SIGNAL_DIR, layout::GT_RADIANCE_DIR, layout::GT_DEPTH_DIR] {
+            let a = gpu.groundtruth_image(folder, k).unwrap().data;
+            let b = cpu.groundtruth_image(folder, k).unwrap().data;
+            let (median, p999, max, above) = relative(&a, &b);
+            eprintln!(
+                "{label} frame {k} {folder}: median {median:.1e}, 99.9 % {p999:.1e}, max {max:.1e}, above 1e-4 {:.3} %",
+                100.0 * above
+            );
+            assert!(median < 1e-6, "{label} frame {k} {folder}: median relative difference {median}");
+            assert!(p999 < 1e-4, "{label} frame {k} {folder}: 99.9th percentile {p999}");
+            assert!(above <= 0.002, "{label} frame {k} {folder}: {:.3} % of pixels differ by more than 1e-4", 100.0 * above);
+            assert!(max < 1e-2, "{label} frame {k} {folder}: largest relative difference {max}");
+        }
+    }
+    assert_eq!(gpu_summary.primary_rays, cpu_summary.primary_rays, "{label}: the backends cast different numbers of rays");
+    assert_eq!(gpu_summary.edge_probes, cpu_summary.edge_probes, "{label}: the backends bisected different edges");
+    assert_eq!(gpu_summary.nuc_frames, cpu_summary.nuc_frames);
+    dir.path().join("gpu")
+}
+
+/// The office orbit (mirror window and desk legs, a thin hot pipe, noise and gradient fields),
+/// and the GPU's output byte-identical across two runs.
+#[test]
+fn gpu_frames_equal_cpu_frames_on_the_office_and_repeat_byte_for_byte() {
+    let dir = TempDir::new("gpu-sim-office");
+    let first = compare(&dir, "[scene]\nfile = \"builtin:office\"", "", "office", 8);
+    let again = dir.path().join("gpu-again");
+    std::fs::rename(&first, &again).unwrap();
+    run(&dir, "gpu", &scenario("[scene]\nfile = \"builtin:office\"", "wgpu", [96, 72]), 8);
+    let (a, b) = (files(&again), files(&first));
+    assert_eq!(a.len(), b.len());
+    assert!(a.len() > 20);
+    for (fa, fb) in a.iter().zip(&b) {
+        assert_eq!(fa.strip_prefix(&again).unwrap(), fb.strip_prefix(&first).unwrap());
+        assert!(std::fs::read(fa).unwrap() == std::fs::read(fb).unwrap(), "{} differs between two GPU runs", fa.display());
+    }
+}
+
+/// A procedural room with shutter corrections every 0.15 s (the shutter's radiance on the
+/// focal plane, and the frames after it opens).
+#[test]
+fn gpu_frames_equal_cpu_frames_on_a_procedural_room_through_shutter_corrections() {
+    let dir = TempDir::new("gpu-sim-room");
+    compare(&dir, "[scene]\n[scene.procedural_room]\nseed = 6", "[camera.nuc]\ninterval_s = 0.15\nfreeze_s = 0.06\n", "room", 12);
+}
