@@ -165,57 +165,52 @@ fn background_k(dir: vec3<f32>) -> f32 {
 // ---- materials ----
 
 fn texture_k(o: u32, p: vec3<f32>) -> f32 {
-    let ob = objects[o];
-    let w = f32(ob.tex_w); let h = f32(ob.tex_h);
-    let u = clamp((p.x / ob.tex_size.x + 0.5) * w - 0.5, 0.0, w - 1.0);
-    let v = clamp((0.5 - p.y / ob.tex_size.y) * h - 0.5, 0.0, h - 1.0);
+    let w = f32(objects[o].tex_w); let h = f32(objects[o].tex_h);
+    let u = clamp((p.x / objects[o].tex_size.x + 0.5) * w - 0.5, 0.0, w - 1.0);
+    let v = clamp((0.5 - p.y / objects[o].tex_size.y) * h - 0.5, 0.0, h - 1.0);
     let x0 = u32(floor(u)); let y0 = u32(floor(v));
-    let x1 = min(x0 + 1u, ob.tex_w - 1u); let y1 = min(y0 + 1u, ob.tex_h - 1u);
+    let x1 = min(x0 + 1u, objects[o].tex_w - 1u); let y1 = min(y0 + 1u, objects[o].tex_h - 1u);
     let fx = u - f32(x0); let fy = v - f32(y0);
-    let base = ob.tex_offset;
-    let k00 = floats[base + y0 * ob.tex_w + x0]; let k10 = floats[base + y0 * ob.tex_w + x1];
-    let k01 = floats[base + y1 * ob.tex_w + x0]; let k11 = floats[base + y1 * ob.tex_w + x1];
+    let base = objects[o].tex_offset;
+    let k00 = floats[base + y0 * objects[o].tex_w + x0]; let k10 = floats[base + y0 * objects[o].tex_w + x1];
+    let k01 = floats[base + y1 * objects[o].tex_w + x0]; let k11 = floats[base + y1 * objects[o].tex_w + x1];
     return (k00 * (1.0 - fx) + k10 * fx) * (1.0 - fy) + (k01 * (1.0 - fx) + k11 * fx) * fy;
 }
 
 fn temperature_k(o: u32, p: vec3<f32>, t: f32) -> f32 {
-    let ob = objects[o];
-    var base = ob.value_k;
-    switch ob.kind {
-        case 1u: { base = ob.value_k + dot(ob.gradient.xyz, p); }
-        case 2u: { base = ob.value_k + ob.amplitude_k * fbm(o, p * ob.inv_scale); }
+    var base = objects[o].value_k;
+    switch objects[o].kind {
+        case 1u: { base = objects[o].value_k + dot(objects[o].gradient.xyz, p); }
+        case 2u: { base = objects[o].value_k + objects[o].amplitude_k * fbm(o, p * objects[o].inv_scale); }
         case 3u: { base = texture_k(o, p); }
         default: {}
     }
-    let since = t + ob.heat_since_s;
-    if ob.heat_tau_s > 0.0 && since > 0.0 {
-        base += ob.heat_delta_k * (1.0 - exp(-since / ob.heat_tau_s));
+    let since = t + objects[o].heat_since_s;
+    if objects[o].heat_tau_s > 0.0 && since > 0.0 {
+        base += objects[o].heat_delta_k * (1.0 - exp(-since / objects[o].heat_tau_s));
     }
     return base;
 }
 
 fn emissivity(o: u32, cos_theta: f32) -> f32 {
-    let ob = objects[o];
-    if ob.grazing > 0.0 {
+    if objects[o].grazing > 0.0 {
         let x = 1.0 - clamp(cos_theta, 0.0, 1.0);
-        return ob.emissivity * (1.0 - select(0.0, pow(x, ob.grazing), x > 0.0));
+        return objects[o].emissivity * (1.0 - select(0.0, pow(x, objects[o].grazing), x > 0.0));
     }
-    return ob.emissivity;
+    return objects[o].emissivity;
 }
 
 fn displacement(o: u32, t: f32) -> vec3<f32> {
-    let ob = objects[o];
-    return ob.motion.xyz * sin(ob.motion.w * t + ob.motion_phase);
+    return objects[o].motion.xyz * sin(objects[o].motion.w * t + objects[o].motion_phase);
 }
 
 fn point_in_object(o: u32, world: vec3<f32>, t: f32) -> vec3<f32> {
-    let ob = objects[o];
     var p = world;
-    if ob.has_motion != 0u {
+    if objects[o].has_motion != 0u {
         p -= displacement(o, t);
     }
     let h = vec4<f32>(p, 1.0);
-    return vec3<f32>(dot(ob.r0, h), dot(ob.r1, h), dot(ob.r2, h));
+    return vec3<f32>(dot(objects[o].r0, h), dot(objects[o].r1, h), dot(objects[o].r2, h));
 }
 
 // ---- geometry ----
@@ -407,20 +402,21 @@ fn rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
     return v + q.w * t + cross(u, t);
 }
 
-// nalgebra's `lerp_slerp` (shorter arc), with the angle from atan2 so that the few-ms steps of
-// the grid keep their precision in f32.
+// nalgebra's `lerp_slerp` (shorter arc). Between grid poses a few ms apart the rotation is
+// milliradians, where the normalised linear blend is slerp to φ³/24 (below 1e-8 rad at 5 mrad)
+// and needs no sin: GPU drivers evaluate sin approximately (absolute error ~1e-6, which as a
+// ratio of sines of milliradian angles de-normalises the quaternion by 1e-3). Larger steps use
+// the slerp weights, angle from atan2.
 fn lerp_slerp(a: GridPose, b: GridPose, s: f32) -> GridPose {
     var qb = b.q;
     if dot(a.q, qb) < 0.0 {
         qb = -qb;
     }
     let angle = 2.0 * atan2(length(a.q - qb), length(a.q + qb));
-    var q: vec4<f32>;
-    if angle < 1e-4 {
-        q = normalize(mix(a.q, qb, s));
-    } else {
+    var q = mix(a.q, qb, s);
+    if angle > 0.05 {
         let sin_angle = sin(angle);
         q = (sin((1.0 - s) * angle) / sin_angle) * a.q + (sin(s * angle) / sin_angle) * qb;
     }
-    return GridPose(q, vec4<f32>(mix(a.p.xyz, b.p.xyz, s), mix(a.p.w, b.p.w, s)));
+    return GridPose(normalize(q), vec4<f32>(mix(a.p.xyz, b.p.xyz, s), mix(a.p.w, b.p.w, s)));
 }

@@ -17,6 +17,8 @@ pub struct BenchResult {
     pub rays_per_s: f64,
     /// All run times, s.
     pub runs_s: Vec<f64>,
+    /// The camera loop's stages, summed over the runs.
+    pub stages: isotherm_sim::generate::StageTimes,
 }
 
 /// Median of a list (mean of the middle two for an even count).
@@ -74,6 +76,7 @@ pub fn run(scenario: &Path, config: &BenchConfig, runs: usize) -> Result<BenchRe
     let out = std::env::temp_dir().join(format!("isotherm-bench-{}", std::process::id()));
     let mut times = Vec::new();
     let mut rays = Vec::new();
+    let mut stages = isotherm_sim::generate::StageTimes::default();
     for _ in 0..runs.max(1) {
         let options = GenerateOptions { out: out.clone(), force: true, seed: None, frames: Some(frames) };
         let start = Instant::now();
@@ -81,6 +84,13 @@ pub fn run(scenario: &Path, config: &BenchConfig, runs: usize) -> Result<BenchRe
         let elapsed = start.elapsed().as_secs_f64();
         times.push(elapsed);
         rays.push(summary.primary_rays as f64 / elapsed);
+        let s = summary.stage_times;
+        stages.camera_s += s.camera_s;
+        stages.plan_s += s.plan_s;
+        stages.integrate_s += s.integrate_s;
+        stages.depth_s += s.depth_s;
+        stages.sharp_s += s.sharp_s;
+        stages.outputs_s += s.outputs_s;
         let _ = std::fs::remove_dir_all(&out);
     }
     Ok(BenchResult {
@@ -88,5 +98,6 @@ pub fn run(scenario: &Path, config: &BenchConfig, runs: usize) -> Result<BenchRe
         frames_per_s: frames as f64 / median(times.clone()),
         rays_per_s: median(rays),
         runs_s: times,
+        stages,
     })
 }

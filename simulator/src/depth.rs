@@ -6,6 +6,7 @@
 
 use crate::error::{Result, SimError};
 use crate::rng::{RandomStream, Stream};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// `[depth]`.
@@ -101,6 +102,7 @@ pub fn measure(
     let min_cos = config.max_incidence_deg.to_radians().cos();
     let height = exact_z_m.len() / width;
     (0..exact_z_m.len())
+        .into_par_iter()
         .map(|i| {
             let z = f64::from(exact_z_m[i]);
             if !z.is_finite() || z < config.min_range_m || z > config.max_range_m || f64::from(cos_incidence[i]) < min_cos {

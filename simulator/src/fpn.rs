@@ -17,6 +17,7 @@
 //! σ_g = 0.01, which no corrected camera shows; BENCHMARKS.md, issue 14's third pass.)
 
 use crate::rng::{RandomStream, Stream};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// `[camera.fpn]`.
@@ -84,6 +85,8 @@ pub struct FixedPatternNoise {
     /// Per-pixel relative gain.
     pub gain: Vec<f64>,
     residual: RandomStream,
+    /// The residual of the correction last asked for: (correction number, counts per pixel).
+    residual_cache: Option<(u64, Vec<f64>)>,
 }
 
 impl FixedPatternNoise {
@@ -123,14 +126,28 @@ impl FixedPatternNoise {
             })
             .collect();
         let gain = (0..width * height).map(|i| 1.0 + config.gain_sigma * gain_stream.normal(i as u64)).collect();
-        Self { config: config.clone(), width, height, drift_pattern, gain, residual: RandomStream::new(seed, Stream::FpnResidual) }
+        Self {
+            config: config.clone(),
+            width,
+            height,
+            drift_pattern,
+            gain,
+            residual: RandomStream::new(seed, Stream::FpnResidual),
+            residual_cache: None,
+        }
     }
 
-    /// Offsets in counts, `drift_k` after shutter correction number `nuc_index`.
-    pub fn offsets(&self, drift_k: f64, nuc_index: u64) -> Vec<f64> {
-        let residual = self.residual.substream(nuc_index);
-        (0..self.width * self.height)
-            .map(|i| self.config.residual_counts * residual.normal(i as u64) + drift_k * self.drift_pattern[i])
-            .collect()
+    /// Offsets in counts, `drift_k` after shutter correction number `nuc_index`. The residual
+    /// of a correction is the same for every frame until the next one, so it is drawn once per
+    /// correction (a normal per pixel is most of this function's cost).
+    pub fn offsets(&mut self, drift_k: f64, nuc_index: u64) -> Vec<f64> {
+        if self.residual_cache.as_ref().is_none_or(|(index, _)| *index != nuc_index) {
+            let residual = self.residual.substream(nuc_index);
+            let counts = self.config.residual_counts;
+            let values = (0..self.width * self.height).into_par_iter().map(|i| counts * residual.normal(i as u64)).collect();
+            self.residual_cache = Some((nuc_index, values));
+        }
+        let residual = self.residual_cache.as_ref().map_or(&[][..], |(_, v)| v.as_slice());
+        residual.par_iter().zip(&self.drift_pattern).map(|(r, p)| r + drift_k * p).collect()
     }
 }

@@ -64,6 +64,25 @@ pub struct GenerateSummary {
     pub primary_rays: u64,
     /// Rays spent bisecting edge crossings.
     pub edge_probes: u64,
+    /// Wall time of the camera loop's stages (not part of any output).
+    pub stage_times: StageTimes,
+}
+
+/// Wall time of the per-frame stages of the camera loop, s.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// The thermal frame: sampling plan, rendering and integration, FPN, noise, counts.
+    pub camera_s: f64,
+    /// Of which the temporal sampling plan.
+    pub plan_s: f64,
+    /// Of which rendering and integrating the focal plane.
+    pub integrate_s: f64,
+    /// The exact depth render.
+    pub depth_s: f64,
+    /// The sharp ground-truth render.
+    pub sharp_s: f64,
+    /// Everything else: image encoding and writing, the depth sensor model, the bag.
+    pub outputs_s: f64,
 }
 
 /// Progress callback: (frames done, frames total).
@@ -175,6 +194,7 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
             write_moving_objects(&dir, scene, &written.timestamps_ns, scenario.true_timeshift_s())?;
             (summary.renders, summary.primary_rays, summary.nuc_events) = (camera.renders, camera.primary_rays, camera.nuc_events());
             summary.edge_probes = camera.edge_probes();
+            (summary.stage_times.plan_s, summary.stage_times.integrate_s) = (camera.plan_s, camera.integrate_s);
             Some(written.calibration)
         }
         None => None,
@@ -212,6 +232,24 @@ struct CameraWritten {
     timestamps_ns: Vec<i64>,
 }
 
+/// An image file to encode and write.
+type ImageJob = Box<dyn FnOnce() -> Result<()> + Send>;
+
+/// Image files encoded and written on a thread of their own while the next frame is simulated
+/// (PNG and EXR encoding is single-threaded and was a quarter of the frame time on the GPU
+/// backend at 640×512). The files are independent, so their order does not matter; the first
+/// error is kept and returned when the queue is closed, before anything is committed.
+struct ImageQueue {
+    jobs: std::sync::mpsc::SyncSender<ImageJob>,
+    dir: PathBuf,
+}
+
+impl ImageQueue {
+    fn write(&self, job: ImageJob) -> Result<()> {
+        self.jobs.send(job).map_err(|_| SimError::io(&self.dir, std::io::Error::other("the image writer thread stopped")))
+    }
+}
+
 /// Simulates every thermal frame and writes those the driver delivers, with the depth frames.
 fn write_camera(
     scenario: &Scenario,
@@ -223,6 +261,39 @@ fn write_camera(
     progress: Progress,
 ) -> Result<CameraWritten> {
     create_camera_dirs(scenario, &out.dir)?;
+    let dir = out.dir.clone();
+    std::thread::scope(|scope| {
+        let (jobs, receiver) = std::sync::mpsc::sync_channel::<ImageJob>(16);
+        let writer = scope.spawn(move || {
+            let mut first = Ok(());
+            for job in receiver {
+                if first.is_ok() {
+                    first = job();
+                }
+            }
+            first
+        });
+        let queue = ImageQueue { jobs, dir: dir.clone() };
+        let written = camera_loop(scenario, camera, out, n_frames, camera_from_imu, summary, progress, &queue);
+        drop(queue);
+        let images = writer.join().map_err(|_| SimError::io(&dir, std::io::Error::other("the image writer thread panicked")))?;
+        let written = written?;
+        images.map(|()| written)
+    })
+}
+
+/// The frame loop of [`write_camera`]; image files go through `images`.
+#[allow(clippy::too_many_arguments)]
+fn camera_loop(
+    scenario: &Scenario,
+    camera: &mut ThermalCamera,
+    out: &mut Outputs,
+    n_frames: usize,
+    camera_from_imu: &Pose,
+    summary: &mut GenerateSummary,
+    progress: Progress,
+    images: &ImageQueue,
+) -> Result<CameraWritten> {
     // The calibration reports the calibrated shift; the stamps carry the true one (the two
     // differ by imu.unmodelled_timeshift_s).
     let reported_timeshift_s = if scenario.imu.enabled { scenario.imu.timeshift_cam_imu_s } else { 0.0 };
@@ -236,19 +307,25 @@ fn write_camera(
         // on, so the delivered frames do not depend on which drop); only its thermal outputs
         // are not written. The depth sensor is a device of its own and still delivers.
         let delivered = !is_dropped;
+        let started = std::time::Instant::now();
         let frame = camera.frame(k)?;
+        let framed = std::time::Instant::now();
         let t_mid = frame.readout.mid_s(w, h);
         let stamp_ns = seconds_to_ns(t_mid - timeshift_s);
         let filename = frame_file_name(k, "png");
         let mid_pose = camera.rig.trajectory.pose(t_mid);
         let (exact_z, cos_incidence) = camera.depth(&mid_pose, t_mid)?;
+        let depth_rendered = std::time::Instant::now();
         let sharp = if scenario.output.ground_truth_images { Some(camera.sharp(&frame.readout)?) } else { None };
+        let sharp_rendered = std::time::Instant::now();
         let raw = GrayImageU16 { width: w, height: h, data: frame.counts };
         if delivered {
             summary.nuc_frames += usize::from(frame.frozen);
-            image_io::write_png16(&out.dir.join(CAM0_RAW_DIR).join(&filename), &raw)?;
+            let (path, image) = (out.dir.join(CAM0_RAW_DIR).join(&filename), raw.clone());
+            images.write(Box::new(move || image_io::write_png16(&path, &image).map_err(SimError::from)))?;
             if let Some(agc_image) = agc(scenario.camera.adc.agc, &raw.data, camera.adc.max_count as u16) {
-                image_io::write_png8(&out.dir.join(CAM0_AGC_DIR).join(&filename), w, h, &agc_image)?;
+                let path = out.dir.join(CAM0_AGC_DIR).join(&filename);
+                images.write(Box::new(move || image_io::write_png8(&path, w, h, &agc_image).map_err(SimError::from)))?;
             }
             frames.push(FrameRecord {
                 index: k,
@@ -260,14 +337,14 @@ fn write_camera(
             });
             gt_poses.push(StampedPose { timestamp_ns: stamp_ns, pose: mid_pose });
             if let Some(sharp) = sharp {
-                let mut images =
-                    vec![(GT_RADIANCE_DIR, sharp), (GT_SIGNAL_DIR, to_f32(&frame.signal)), (GT_FPN_DIR, to_f32(&frame.offsets))];
+                let mut exrs = vec![(GT_RADIANCE_DIR, sharp), (GT_SIGNAL_DIR, to_f32(&frame.signal)), (GT_FPN_DIR, to_f32(&frame.offsets))];
                 if scenario.depth.enabled {
-                    images.push((GT_DEPTH_DIR, exact_z.iter().map(|&z| if z.is_finite() { z } else { 0.0 }).collect()));
+                    exrs.push((GT_DEPTH_DIR, exact_z.iter().map(|&z| if z.is_finite() { z } else { 0.0 }).collect()));
                 }
-                for (folder, data) in images {
+                for (folder, data) in exrs {
                     let image = GrayImageF32 { width: w, height: h, data };
-                    image_io::write_exr(&out.dir.join(folder).join(frame_file_name(k, "exr")), &image)?;
+                    let path = out.dir.join(folder).join(frame_file_name(k, "exr"));
+                    images.write(Box::new(move || image_io::write_exr(&path, &image).map_err(SimError::from)))?;
                 }
             }
         } else {
@@ -278,7 +355,8 @@ fn write_camera(
             .enabled
             .then(|| crate::depth::measure(&scenario.depth, &exact_z, &cos_incidence, w, scenario.seed, k as u64, DEPTH_UNITS_PER_M));
         if let Some(depth) = &depth {
-            image_io::write_png16(&out.dir.join(DEPTH0_DIR).join(&filename), &GrayImageU16 { width: w, height: h, data: depth.clone() })?;
+            let (path, image) = (out.dir.join(DEPTH0_DIR).join(&filename), GrayImageU16 { width: w, height: h, data: depth.clone() });
+            images.write(Box::new(move || image_io::write_png16(&path, &image).map_err(SimError::from)))?;
             depth_frames.push(DepthFrameRecord { index: k, timestamp_ns: stamp_ns, filename });
         }
         out.flush_imu(stamp_ns)?;
@@ -296,6 +374,11 @@ fn write_camera(
                 bag.write_pose("/groundtruth/pose", "world", stamp_ns, &mid_pose)?;
             }
         }
+        let times = &mut summary.stage_times;
+        times.camera_s += (framed - started).as_secs_f64();
+        times.depth_s += (depth_rendered - framed).as_secs_f64();
+        times.sharp_s += (sharp_rendered - depth_rendered).as_secs_f64();
+        times.outputs_s += sharp_rendered.elapsed().as_secs_f64();
         progress(k + 1, n_frames);
     }
     records::write_frames_csv(&out.dir.join(CAM0_FRAMES), &frames)?;

@@ -180,6 +180,10 @@ pub struct ThermalCamera<'a> {
     pub renders: usize,
     /// Primary rays so far.
     pub primary_rays: u64,
+    /// Wall time spent planning the temporal sampling, s (diagnostics, no output depends on it).
+    pub plan_s: f64,
+    /// Wall time spent rendering and integrating the focal plane, s (likewise).
+    pub integrate_s: f64,
 }
 
 impl<'a> ThermalCamera<'a> {
@@ -232,6 +236,8 @@ impl<'a> ThermalCamera<'a> {
             last_counts: None,
             renders: 0,
             primary_rays: 0,
+            plan_s: 0.0,
+            integrate_s: 0.0,
         })
     }
 
@@ -300,6 +306,7 @@ impl<'a> ThermalCamera<'a> {
         let t_k = readout.first_row_s;
         let focal_px = camera.intrinsics[0].max(camera.intrinsics[1]);
         let half_diagonal_px = 0.5 * ((camera.width * camera.width + camera.height * camera.height) as f64).sqrt();
+        let planning = std::time::Instant::now();
         let global = samples_for_interval(m, self.rig.trajectory, t_k, t_next, focal_px, half_diagonal_px, self.min_depth_m);
         let steps = match (&self.last_depth, m.sampling) {
             (Some(snapshot), Sampling::PerPixel) => {
@@ -316,6 +323,8 @@ impl<'a> ThermalCamera<'a> {
             }
             _ => vec![global as u32; camera.width * camera.height],
         };
+        self.plan_s += planning.elapsed().as_secs_f64();
+        let integrating = std::time::Instant::now();
         let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
         let n = global as u32;
         let plane_time_s = match &self.plane {
@@ -337,6 +346,7 @@ impl<'a> ThermalCamera<'a> {
                 let samples_before = plane.samples_taken();
                 plane.advance(t_k, t_next, &steps, n, readout, &source, &mut signal);
                 self.primary_rays += plane.samples_taken() - samples_before;
+                self.integrate_s += integrating.elapsed().as_secs_f64();
                 Ok(signal)
             }
             Integrator::Gpu { camera: gpu, edge_probes } => {
@@ -360,6 +370,7 @@ impl<'a> ThermalCamera<'a> {
                 let (signal, counts) = gpu.advance(&plan)?;
                 self.primary_rays += counts.samples;
                 *edge_probes += counts.probes;
+                self.integrate_s += integrating.elapsed().as_secs_f64();
                 Ok(signal)
             }
         }

@@ -46,7 +46,7 @@ impl BenchArgs {
             println!("wgpu adapter: {}", isotherm_sim::gpu::probe()?);
         }
         println!(
-            "| resolution | backend | threads | plan | frames/s (median of {}) | Mrays/s (mean) | runs (s) | speed-up |\n|---|---|---|---|---|---|---|---|",
+            "| resolution | backend | threads | plan | frames/s (median of {}) | Mrays/s (mean) | runs (s) | speed-up | ms/frame: camera (plan, integrate), depth, outputs |\n|---|---|---|---|---|---|---|---|---|",
             self.runs
         );
         let global = self.vs_global.map(|m| isotherm::bench::SamplingOverride {
@@ -76,6 +76,12 @@ impl BenchArgs {
                         } else {
                             results[i].runs_s.extend(r.runs_s);
                             results[i].rays_per_s += r.rays_per_s;
+                            let (into, from) = (&mut results[i].stages, r.stages);
+                            into.camera_s += from.camera_s;
+                            into.plan_s += from.plan_s;
+                            into.integrate_s += from.integrate_s;
+                            into.depth_s += from.depth_s;
+                            into.outputs_s += from.outputs_s;
                         }
                     }
                 }
@@ -90,13 +96,19 @@ impl BenchArgs {
                         RenderBackend::Cpu => "cpu",
                         RenderBackend::Wgpu => "wgpu",
                     };
+                    let per_frame_ms = |s: f64| 1e3 * s / (r.runs_s.len() * self.frames) as f64;
                     println!(
-                        "| {width}x{height} | {backend} | {} | {plan} | {:.2} | {:.2} | {} | {:.2} |",
+                        "| {width}x{height} | {backend} | {} | {plan} | {:.2} | {:.2} | {} | {:.2} | {:.1} ({:.1}, {:.1}), {:.1}, {:.1} |",
                         config.threads,
                         fps(r),
                         r.rays_per_s / r.runs_s.len() as f64 / 1e6,
                         runs_s.join(", "),
                         fps(r) / fps(&results[configs.len() - 1]),
+                        per_frame_ms(r.stages.camera_s),
+                        per_frame_ms(r.stages.plan_s),
+                        per_frame_ms(r.stages.integrate_s),
+                        per_frame_ms(r.stages.depth_s),
+                        per_frame_ms(r.stages.outputs_s),
                     );
                 }
             }

@@ -42,6 +42,9 @@ pub struct GenerateArgs {
     /// Only the seeds of shard I of N (0-based): (seed − seed_start) mod N = I.
     #[arg(long, requires = "count")]
     shard: Option<Shard>,
+    /// Render the camera on `cpu` or `wgpu` (overrides `[camera.render] backend`).
+    #[arg(long, value_enum)]
+    backend: Option<super::bench::BackendArg>,
 }
 
 impl GenerateArgs {
@@ -52,6 +55,13 @@ impl GenerateArgs {
         }
         if self.no_rosbag {
             loaded.scenario.output.rosbag = false;
+        }
+        if let Some(backend) = self.backend {
+            loaded.scenario.camera.render.backend = match backend {
+                super::bench::BackendArg::Cpu => isotherm_sim::render::RenderBackend::Cpu,
+                super::bench::BackendArg::Wgpu => isotherm_sim::render::RenderBackend::Wgpu,
+            };
+            loaded.scenario.validate().map_err(|e| loaded.locate(e))?;
         }
         match self.count {
             Some(count) => self.batch(&loaded, count),

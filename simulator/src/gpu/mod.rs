@@ -26,14 +26,28 @@ use bytemuck::{Pod, Zeroable};
 use context::{Context, Kernel};
 use isotherm_sequence::Pose;
 use scene_buffers::{ObjectRecord, SceneBuffers};
+use std::sync::{Arc, OnceLock};
 use wgpu::util::DeviceExt;
 
 const WORKGROUP: usize = 64;
 
-/// Opens the device the wgpu backend would use and returns its adapter's name and type (an
-/// error names what is missing).
+/// The process's device and compiled kernels, opened once: `generate --count` and the harness
+/// make many cameras, and compiling the kernels takes seconds on some drivers (lavapipe).
+fn shared_context() -> Result<Arc<Context>> {
+    static CONTEXT: OnceLock<std::result::Result<Arc<Context>, String>> = OnceLock::new();
+    let opened = CONTEXT.get_or_init(|| {
+        Context::new().map(Arc::new).map_err(|e| match e {
+            SimError::Gpu(message) => message,
+            other => other.to_string(),
+        })
+    });
+    opened.clone().map_err(SimError::Gpu)
+}
+
+/// Opens the device the wgpu backend uses and returns its adapter's name and type (an error
+/// names what is missing).
 pub fn probe() -> Result<String> {
-    Ok(Context::new()?.adapter_name)
+    Ok(shared_context()?.adapter_name.clone())
 }
 
 #[repr(C)]
@@ -139,7 +153,7 @@ struct Buffers {
 
 /// The camera's rays, scene and focal plane on the device.
 pub struct GpuCamera {
-    ctx: Context,
+    ctx: Arc<Context>,
     buffers: Buffers,
     base: Params,
     objects: Vec<ObjectRecord>,
@@ -177,7 +191,7 @@ impl GpuCamera {
         render: &RenderConfig,
         sensor: &MicrobolometerConfig,
     ) -> Result<Self> {
-        let ctx = Context::new()?;
+        let ctx = shared_context()?;
         let packed = SceneBuffers::new(scene, band)?;
         let [width, height] = size;
         let tau_s = sensor.tau_s;

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The simulator's wgpu backend on the device machine (BENCHMARKS.md, "Simulator on the GPU"; an
+# NVIDIA H100): the Vulkan loader unpacked from .gl/ (see the device notes), the release binary
+# built elsewhere and carried as target/release/isotherm, and the release build of
+# tests/gpu_simulator.rs carried as .devbin/gpu_simulator. Every table goes to $OUT.
+#
+#   benches/device_sim.sh    # equality on the NVIDIA driver, throughput, generate --count
+set -uo pipefail
+cd "$(dirname "$0")/.."
+OUT=${OUT:-/tmp/isotherm-sim-gpu}
+mkdir -p "$OUT"
+B=$PWD/target/release/isotherm
+
+for f in .gl/*.deb; do dpkg -x "$f" /; done
+ldconfig
+icd=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+[ -f "$icd" ] && export VK_DRIVER_FILES=$icd
+{ nvidia-smi -L; date -u; nproc; lscpu | grep 'Model name'; } > "$OUT/machine.txt" 2>&1
+
+# The CPU–GPU equality test of CI, here on the NVIDIA driver instead of lavapipe.
+timeout 120 .devbin/gpu_simulator --test-threads 1 --nocapture > "$OUT/equality.txt" 2>&1
+echo "equality rc $?" >> "$OUT/equality.txt"
+# Throughput: the wgpu backend and the CPU backend on all of this machine's cores, runs
+# alternating, medians of 3 (no ground-truth images, no bag: the bench's settings).
+timeout 330 "$B" bench --backend wgpu --resolutions 640x512,320x256 --frames 60 --runs 3 > "$OUT/bench_wgpu.md" 2>&1
+echo "bench rc $?" >> "$OUT/bench_wgpu.md"
+# Large-scale generation through the GPU: four 10 s quickstart sequences with every output.
+{ time timeout 120 "$B" generate scenarios/quickstart.toml --out /tmp/batch --count 4 --backend wgpu --no-rosbag; } \
+    > "$OUT/generate_count.txt" 2>&1
+echo "generate rc $?" >> "$OUT/generate_count.txt"
