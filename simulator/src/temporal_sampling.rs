@@ -136,9 +136,9 @@ pub fn per_pixel_steps(inputs: &PlanInputs, t0_s: f64, t1_s: f64, global: usize)
         .into_par_iter()
         .map(|i| point_motion(camera, &rays.centre[i], snapshot.depth_m[i], &snapshot.world_from_camera, &cameras_from_world))
         .collect();
-    let largest_flow_px = motions.iter().flatten().map(|m| m.path_px).fold(0.0, f64::max);
+    let largest_flow_px = motions.par_iter().flatten().map(|m| m.path_px).reduce(|| 0.0, f64::max);
     let need = motions
-        .iter()
+        .par_iter()
         .map(|m| match m {
             Some(m) => ((segments * m.largest_segment_px / config.max_motion_px_per_sample).ceil() as usize).clamp(floor, global) as u32,
             None => global as u32,
@@ -147,13 +147,13 @@ pub fn per_pixel_steps(inputs: &PlanInputs, t0_s: f64, t1_s: f64, global: usize)
     let radius = (2.0 * largest_flow_px).ceil() as usize + 2;
     let mut steps = dilate(&need, w, h, radius);
     let border = ((global as f64 * config.max_motion_px_per_sample).ceil() as usize).max(radius);
-    for row in 0..h {
-        for col in 0..w {
+    steps.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
+        for (col, value) in line.iter_mut().enumerate() {
             if row < border || col < border || row + border >= h || col + border >= w {
-                steps[row * w + col] = global as u32;
+                *value = global as u32;
             }
         }
-    }
+    });
     for bounds in moving_bounds {
         let [u0, v0, u1, v1] = match image_of_box(camera, bounds, &cameras_from_world) {
             BoxImage::Hidden => continue,
