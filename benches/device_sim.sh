@@ -28,3 +28,7 @@ echo "bench rc $?" >> "$OUT/bench_wgpu.md"
 { time timeout 120 "$B" generate scenarios/quickstart.toml --out /tmp/batch --count 4 --backend wgpu --no-rosbag; } \
     > "$OUT/generate_count.txt" 2>&1
 echo "generate rc $?" >> "$OUT/generate_count.txt"
+# One 30 s thermal-inertial sequence at 640×512 with every output (ground-truth EXRs, the bag).
+{ time timeout 150 "$B" generate scenarios/thermal-inertial/indoor-walk-medium.toml --out /tmp/walk --backend wgpu --force; } \
+    > "$OUT/generate_walk.txt" 2>&1
+echo "generate rc $?" >> "$OUT/generate_walk.txt"

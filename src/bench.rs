@@ -84,13 +84,7 @@ pub fn run(scenario: &Path, config: &BenchConfig, runs: usize) -> Result<BenchRe
         let elapsed = start.elapsed().as_secs_f64();
         times.push(elapsed);
         rays.push(summary.primary_rays as f64 / elapsed);
-        let s = summary.stage_times;
-        stages.camera_s += s.camera_s;
-        stages.plan_s += s.plan_s;
-        stages.integrate_s += s.integrate_s;
-        stages.depth_s += s.depth_s;
-        stages.sharp_s += s.sharp_s;
-        stages.outputs_s += s.outputs_s;
+        stages += summary.stage_times;
         let _ = std::fs::remove_dir_all(&out);
     }
     Ok(BenchResult {

@@ -9,7 +9,7 @@
 //! - the GPU's outputs are byte-identical across runs.
 
 mod common;
-use common::TempDir;
+use common::{files, TempDir};
 use isotherm_sequence::{layout, Sequence};
 use isotherm_sim::generate::{generate, GenerateOptions, GenerateSummary};
 
@@ -74,21 +74,6 @@ fn relative(a: &[f32], b: &[f32]) -> (f64, f64, f64, f64) {
     d.sort_by(f64::total_cmp);
     let above = d.iter().filter(|v| **v > 1e-4).count() as f64 / d.len() as f64;
     (d[d.len() / 2], d[(d.len() * 999) / 1000], d[d.len() - 1], above)
-}
-
-/// Every file under `dir`, sorted.
-fn files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir(dir).unwrap().flatten() {
-        let p = entry.path();
-        if p.is_dir() {
-            out.extend(files(&p));
-        } else {
-            out.push(p);
-        }
-    }
-    out.sort();
-    out
 }
 
 /// CPU against GPU over `frames` frames of `scene_table` (+ `extra` tables); returns the GPU

@@ -2,10 +2,9 @@
 //! shear, counts→temperature radiometry, NETD, and determinism across thread counts.
 
 mod common;
-use common::{small_scenario, TempDir};
+use common::{files, small_scenario, TempDir};
 use isotherm_sequence::{image_io, layout, Sequence};
 use isotherm_sim::generate::{generate, GenerateOptions, GenerateSummary};
-use std::path::Path;
 
 fn run(dir: &TempDir, scenario: &str, frames: Option<usize>) -> Sequence {
     run_with_summary(dir, scenario, frames).0
@@ -191,20 +190,6 @@ fn rolling_shutter_shears_a_vertical_edge_by_the_predicted_pixels_per_row() {
     let slope = edge.iter().map(|e| (e.0 - mx) * (e.1 - my)).sum::<f64>() / edge.iter().map(|e| (e.0 - mx).powi(2)).sum::<f64>();
     let predicted = omega * fx * line_time;
     assert!((slope - predicted).abs() / predicted < 0.03, "shear {slope} px/row, predicted {predicted}");
-}
-
-fn files(dir: &Path) -> Vec<std::path::PathBuf> {
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir(dir).unwrap().flatten() {
-        let p = entry.path();
-        if p.is_dir() {
-            out.extend(files(&p));
-        } else {
-            out.push(p);
-        }
-    }
-    out.sort();
-    out
 }
 
 #[test]

@@ -85,6 +85,17 @@ pub struct StageTimes {
     pub outputs_s: f64,
 }
 
+impl std::ops::AddAssign for StageTimes {
+    fn add_assign(&mut self, other: Self) {
+        self.camera_s += other.camera_s;
+        self.plan_s += other.plan_s;
+        self.integrate_s += other.integrate_s;
+        self.depth_s += other.depth_s;
+        self.sharp_s += other.sharp_s;
+        self.outputs_s += other.outputs_s;
+    }
+}
+
 /// Progress callback: (frames done, frames total).
 pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
 
@@ -248,6 +259,14 @@ impl ImageQueue {
     fn write(&self, job: ImageJob) -> Result<()> {
         self.jobs.send(job).map_err(|_| SimError::io(&self.dir, std::io::Error::other("the image writer thread stopped")))
     }
+
+    fn png16(&self, path: PathBuf, image: GrayImageU16) -> Result<()> {
+        self.write(Box::new(move || image_io::write_png16(&path, &image).map_err(SimError::from)))
+    }
+
+    fn exr(&self, path: PathBuf, image: GrayImageF32) -> Result<()> {
+        self.write(Box::new(move || image_io::write_exr(&path, &image).map_err(SimError::from)))
+    }
 }
 
 /// Simulates every thermal frame and writes those the driver delivers, with the depth frames.
@@ -321,8 +340,7 @@ fn camera_loop(
         let raw = GrayImageU16 { width: w, height: h, data: frame.counts };
         if delivered {
             summary.nuc_frames += usize::from(frame.frozen);
-            let (path, image) = (out.dir.join(CAM0_RAW_DIR).join(&filename), raw.clone());
-            images.write(Box::new(move || image_io::write_png16(&path, &image).map_err(SimError::from)))?;
+            images.png16(out.dir.join(CAM0_RAW_DIR).join(&filename), raw.clone())?;
             if let Some(agc_image) = agc(scenario.camera.adc.agc, &raw.data, camera.adc.max_count as u16) {
                 let path = out.dir.join(CAM0_AGC_DIR).join(&filename);
                 images.write(Box::new(move || image_io::write_png8(&path, w, h, &agc_image).map_err(SimError::from)))?;
@@ -342,9 +360,7 @@ fn camera_loop(
                     exrs.push((GT_DEPTH_DIR, exact_z.iter().map(|&z| if z.is_finite() { z } else { 0.0 }).collect()));
                 }
                 for (folder, data) in exrs {
-                    let image = GrayImageF32 { width: w, height: h, data };
-                    let path = out.dir.join(folder).join(frame_file_name(k, "exr"));
-                    images.write(Box::new(move || image_io::write_exr(&path, &image).map_err(SimError::from)))?;
+                    images.exr(out.dir.join(folder).join(frame_file_name(k, "exr")), GrayImageF32 { width: w, height: h, data })?;
                 }
             }
         } else {
@@ -355,8 +371,7 @@ fn camera_loop(
             .enabled
             .then(|| crate::depth::measure(&scenario.depth, &exact_z, &cos_incidence, w, scenario.seed, k as u64, DEPTH_UNITS_PER_M));
         if let Some(depth) = &depth {
-            let (path, image) = (out.dir.join(DEPTH0_DIR).join(&filename), GrayImageU16 { width: w, height: h, data: depth.clone() });
-            images.write(Box::new(move || image_io::write_png16(&path, &image).map_err(SimError::from)))?;
+            images.png16(out.dir.join(DEPTH0_DIR).join(&filename), GrayImageU16 { width: w, height: h, data: depth.clone() })?;
             depth_frames.push(DepthFrameRecord { index: k, timestamp_ns: stamp_ns, filename });
         }
         out.flush_imu(stamp_ns)?;

@@ -76,12 +76,7 @@ impl BenchArgs {
                         } else {
                             results[i].runs_s.extend(r.runs_s);
                             results[i].rays_per_s += r.rays_per_s;
-                            let (into, from) = (&mut results[i].stages, r.stages);
-                            into.camera_s += from.camera_s;
-                            into.plan_s += from.plan_s;
-                            into.integrate_s += from.integrate_s;
-                            into.depth_s += from.depth_s;
-                            into.outputs_s += from.outputs_s;
+                            results[i].stages += r.stages;
                         }
                     }
                 }

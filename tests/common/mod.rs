@@ -142,3 +142,18 @@ enabled = true
 "#
     )
 }
+
+/// Every file under `dir`, recursively, sorted (for byte-for-byte comparisons of outputs).
+pub fn files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = entry.path();
+        if p.is_dir() {
+            out.extend(files(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out.sort();
+    out
+}
