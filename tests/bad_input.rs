@@ -130,3 +130,17 @@ fn non_finite_numbers_are_rejected_not_propagated() {
     );
     assert_rejected("nan-tau", &small_scenario().replace("tau_s = 0.008", "tau_s = nan"), &["camera.microbolometer.tau_s"]);
 }
+
+#[test]
+fn hemisphere_reflections_on_the_gpu_backend_are_refused_with_the_key() {
+    assert_rejected(
+        "gpu-hemisphere",
+        &format!("{}\n[camera.render]\nreflection = \"hemisphere\"\nbackend = \"wgpu\"\n", small_scenario()),
+        &["scenario.toml", "camera.render.backend", "hemisphere"],
+    );
+    assert_rejected(
+        "gpu-backend-name",
+        &format!("{}\n[camera.render]\nbackend = \"cuda\"\n", small_scenario()),
+        &["scenario.toml", "backend", "unknown variant"],
+    );
+}
