@@ -3,9 +3,10 @@
 //! (`tests/run.sh` installs it; these tests fail, never skip, without an adapter):
 //! - the microbolometer signal (τ blur, rolling shutter, per-pixel temporal sampling, edge
 //!   bisection), the sharp radiance and the depth equal the CPU's within 1e-4 relative on the
-//!   office (a handheld orbit with a warm monitor, mirror-like surfaces) and on a procedural room
-//!   (noise and gradient fields), apart from the few pixels whose f32 rays take the other side of
-//!   an edge (counted and bounded);
+//!   office (a handheld orbit with warm monitors, mirrors, a thin hot pipe), on a procedural room
+//!   through shutter corrections and on a textured wall with a moving heated ball: median
+//!   ≤ 1e-6, 99.9th percentile ≤ 1e-4, at most 0.2 % of the pixels above 1e-4 (f32 rays on the
+//!   other side of an edge crossing), none above 1e-2; the same rays and edge probes;
 //! - the GPU's outputs are byte-identical across runs.
 
 mod common;
@@ -128,4 +129,25 @@ fn gpu_frames_equal_cpu_frames_on_the_office_and_repeat_byte_for_byte() {
 fn gpu_frames_equal_cpu_frames_on_a_procedural_room_through_shutter_corrections() {
     let dir = TempDir::new("gpu-sim-room");
     compare(&dir, "[scene]\n[scene.procedural_room]\nseed = 6", "[camera.nuc]\ninterval_s = 0.15\nfreeze_s = 0.06\n", "room", 12);
+}
+
+/// A 16-bit temperature texture on a wall and a heated ball moving in front of it: the
+/// texture, motion and heating paths of the kernels.
+#[test]
+fn gpu_frames_equal_cpu_frames_on_a_textured_wall_with_a_moving_ball() {
+    let dir = TempDir::new("gpu-sim-texture");
+    let (w, h) = (64usize, 48usize);
+    let data: Vec<u16> = (0..w * h).map(|i| (((i % w) * 977 + (i / w) * 613) % 65536) as u16).collect();
+    isotherm_sequence::image_io::write_png16(&dir.path().join("wall.png"), &isotherm_sequence::GrayImageU16 { width: w, height: h, data })
+        .unwrap();
+    dir.write(
+        "wall.toml",
+        "[[object]]\nname = \"wall\"\nshape = \"plane\"\nsize_m = [8.0, 4.0]\nposition_m = [0.0, 3.0, 1.5]\nrotation_deg = [90.0, 0.0, 0.0]\n\
+         material = { emissivity = 0.95, temperature = { kind = \"texture\", path = \"wall.png\", min_k = 290.0, max_k = 300.0, size_m = [8.0, 4.0] } }\n\
+         [[object]]\nname = \"floor\"\nshape = \"plane\"\nsize_m = [10.0, 10.0]\nmaterial = { temperature = { kind = \"gradient\", value_k = 291.0, gradient_k_per_m = [0.2, 0.1, 0.0] } }\n\
+         [[object]]\nname = \"ball\"\nshape = \"sphere\"\nradius_m = 0.3\nposition_m = [0.0, 2.0, 1.4]\n\
+         material = { emissivity = 0.98, temperature = { value_k = 309.0 }, heating = { start_s = 0.1, delta_k = 3.0, time_constant_s = 0.5 } }\n\
+         motion = { amplitude_m = [1.0, 0.0, 0.0], period_s = 1.5 }\n",
+    );
+    compare(&dir, "[scene]\nfile = \"wall.toml\"", "", "textured wall", 8);
 }

@@ -66,6 +66,8 @@ pub struct GenerateSummary {
     pub edge_probes: u64,
     /// Wall time of the camera loop's stages (not part of any output).
     pub stage_times: StageTimes,
+    /// The wgpu adapter the camera rendered on (None: the CPU backend).
+    pub gpu_adapter: Option<String>,
 }
 
 /// Wall time of the per-frame stages of the camera loop, s.
@@ -205,6 +207,7 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
             write_moving_objects(&dir, scene, &written.timestamps_ns, scenario.true_timeshift_s())?;
             (summary.renders, summary.primary_rays, summary.nuc_events) = (camera.renders, camera.primary_rays, camera.nuc_events());
             summary.edge_probes = camera.edge_probes();
+            summary.gpu_adapter = camera.gpu_adapter().map(str::to_owned);
             (summary.stage_times.plan_s, summary.stage_times.integrate_s) = (camera.plan_s, camera.integrate_s);
             Some(written.calibration)
         }

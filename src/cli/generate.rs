@@ -94,6 +94,9 @@ impl GenerateArgs {
         bar.finish_and_clear();
         let elapsed = start.elapsed().as_secs_f64();
         let simulated = summary.frames + summary.dropped_frames;
+        if let Some(adapter) = &summary.gpu_adapter {
+            println!("rendered on {adapter}");
+        }
         println!(
             "wrote {}: {} frames ({} frozen by {} NUC{}), {} depth frames, {} IMU samples in {:.1} s ({:.1} frames/s, {:.2} M primary rays/s, {:.1} renders/frame, {:.1} % of rays on edge probes)",
             summary.out.display(),

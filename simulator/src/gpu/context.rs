@@ -27,7 +27,7 @@ pub(crate) enum Kernel {
 impl Kernel {
     const ALL: [Kernel; 4] = [Kernel::Steady, Kernel::Advance, Kernel::Depth, Kernel::Sharp];
 
-    fn entry(self) -> &'static str {
+    pub(crate) fn entry(self) -> &'static str {
         match self {
             Kernel::Steady => "steady",
             Kernel::Advance => "advance",

@@ -284,7 +284,7 @@ impl GpuCamera {
     /// Runs `kernel` over every pixel and returns the `out` records (4 words per pixel), or
     /// nothing for the steady state.
     fn run(&self, kernel: Kernel, read: bool) -> Result<Vec<[u32; 4]>> {
-        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(kernel_label(kernel)) });
+        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(kernel.entry()) });
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
             pass.set_pipeline(self.ctx.pipeline(kernel));
@@ -385,15 +385,6 @@ impl GpuCamera {
         self.upload(&Params { n_grid: grid.len() as u32, pose_per_pixel: u32::from(per_pixel), ..self.base }, base, &grid)?;
         let records = self.run(Kernel::Sharp, true)?;
         Ok(records.iter().map(|r| f32::from_bits(r[0])).collect())
-    }
-}
-
-fn kernel_label(k: Kernel) -> &'static str {
-    match k {
-        Kernel::Steady => "steady",
-        Kernel::Advance => "advance",
-        Kernel::Depth => "depth",
-        Kernel::Sharp => "sharp",
     }
 }
 
