@@ -10,48 +10,20 @@
 //! - the GPU's outputs are byte-identical across runs.
 
 mod common;
-use common::{files, TempDir};
+use common::{files, office_orbit_scenario, TempDir};
 use isotherm_sequence::{layout, Sequence};
 use isotherm_sim::generate::{generate, GenerateOptions, GenerateSummary};
 
+/// The medium handheld office orbit of the SLAM tests (1 s) on `scene_table`, rendered on
+/// `backend`, with depth, a row time scaled to keep the 256-row readout, and no bag.
 fn scenario(scene_table: &str, backend: &str, size: [usize; 2]) -> String {
-    format!(
-        r#"
-name = "gpu-vs-cpu"
-seed = 7
-duration_s = 1.0
-{scene_table}
-[trajectory]
-speed = "medium"
-[trajectory.orbit]
-center_m = [0.0, 0.0, 0.9]
-radius_m = 2.2
-height_m = 1.5
-period_s = 20.0
-phase_deg = -90.0
-[trajectory.handheld]
-translation_rms_m = 0.006
-rotation_rms_deg = 0.6
-bandwidth_hz = 2.5
-[camera]
-rate_hz = 30.0
-width = {}
-height = {}
-hfov_deg = 50.0
-[camera.microbolometer]
-tau_s = 0.008
-line_time_s = {}
-[camera.render]
-backend = "{backend}"
-[depth]
-enabled = true
-[output]
-rosbag = false
-"#,
-        size[0],
-        size[1],
+    let extra = format!(
+        "[camera.microbolometer]\ntau_s = 0.008\nline_time_s = {}\n[camera.render]\nbackend = \"{backend}\"\n\
+         [depth]\nenabled = true\n[output]\nrosbag = false\n",
         27.8e-6 * 256.0 / size[1] as f64
-    )
+    );
+    office_orbit_scenario("gpu-vs-cpu", 1.0, [size[0] as u32, size[1] as u32], &extra)
+        .replace("[scene]\nfile = \"builtin:office\"", scene_table)
 }
 
 fn run(dir: &TempDir, name: &str, text: &str, frames: usize) -> (Sequence, GenerateSummary) {
