@@ -8,6 +8,12 @@
 // scheduling: runs are byte-identical.
 
 const EDGE_BISECTIONS: u32 = 8u;
+const WORKGROUP: u32 = 64u;
+
+// Pixels are dispatched in rows of workgroups (`GpuCamera::run`: 64 per row).
+fn pixel_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
+    return gid.x + gid.y * groups.x * WORKGROUP;
+}
 
 struct Incident { radiance: f32, surface: u32, }
 
@@ -122,8 +128,8 @@ fn step_time(j: u32, n: u32) -> f32 {
 
 // One pixel over [now, t_end): outputs = (signal bits or NaN where not read, samples, probes).
 @compute @workgroup_size(64)
-fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let pixel = gid.x;
+fn advance(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let pixel = pixel_index(gid, groups);
     if pixel >= params.n_pixels {
         return;
     }
@@ -169,8 +175,8 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 // Steady state on the view of grid[0]: every sample's incident radiance, the filter at their mean.
 @compute @workgroup_size(64)
-fn steady(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let pixel = gid.x;
+fn steady(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let pixel = pixel_index(gid, groups);
     if pixel >= params.n_pixels {
         return;
     }
@@ -187,8 +193,8 @@ fn steady(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 // Exact z depth and incidence cosine at the pixel centres from grid[0] (global shutter).
 @compute @workgroup_size(64)
-fn depth(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let pixel = gid.x;
+fn depth(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let pixel = pixel_index(gid, groups);
     if pixel >= params.n_pixels {
         return;
     }
@@ -204,8 +210,8 @@ fn depth(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 // Sharp radiance, each row (or pixel) from its own pose and time in `grid`.
 @compute @workgroup_size(64)
-fn sharp(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let pixel = gid.x;
+fn sharp(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let pixel = pixel_index(gid, groups);
     if pixel >= params.n_pixels {
         return;
     }

@@ -224,6 +224,22 @@ impl GpuCamera {
         // the sharp render.
         let per_pixel_poses = if sensor.pixel_time_s > 0.0 { n_pixels } else { 0 };
         let grid_capacity = (height + 1).max(sensor.max_samples_per_frame + 2).max(per_pixel_poses);
+        let largest = [ray_data.len() * 16, n_pixels * spp * 8, n_pixels * 16, grid_capacity * std::mem::size_of::<GridPose>()]
+            .into_iter()
+            .chain([packed.floats.len() * 4, packed.shapes.len() * 64, packed.nodes.len() * 48])
+            .max()
+            .unwrap_or(0) as u64;
+        let limits = ctx.device.limits();
+        let bindable = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        if largest > bindable {
+            return Err(SimError::Gpu(format!(
+                "a {width}×{height} camera with {spp} samples per pixel needs a {:.0} MiB storage buffer; {} binds at most \
+                 {:.0} MiB (lower the resolution or camera.render.subpixel_grid, or use the CPU backend)",
+                largest as f64 / 1048576.0,
+                ctx.adapter_name,
+                bindable as f64 / 1048576.0
+            )));
+        }
         let out_bytes = n_pixels * 16;
         let params = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("params"),
@@ -289,7 +305,11 @@ impl GpuCamera {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
             pass.set_pipeline(self.ctx.pipeline(kernel));
             pass.set_bind_group(0, &self.buffers.bind, &[]);
-            pass.dispatch_workgroups(self.n_pixels.div_ceil(WORKGROUP) as u32, 1, 1);
+            // Rows of 64 workgroups: far below the 65535 per dimension, and every image of more
+            // than 4096 pixels (the tests' too) runs the two-dimensional indexing.
+            let groups = self.n_pixels.div_ceil(WORKGROUP);
+            let x = groups.min(64);
+            pass.dispatch_workgroups(x as u32, groups.div_ceil(x) as u32, 1);
         }
         let bytes = (self.n_pixels * 16) as u64;
         if read {
