@@ -15,11 +15,7 @@ OUT=${OUT:-/tmp/isotherm-gpu}
 mkdir -p "$OUT"
 B=$PWD/target/release/isotherm
 
-for f in .gl/*.deb; do dpkg -x "$f" /; done
-ldconfig
-icd=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
-[ -f "$icd" ] && export VK_DRIVER_FILES=$icd
-{ nvidia-smi -L; date -u; nproc; } > "$OUT/machine.txt" 2>&1
+. benches/device_env.sh
 
 export PATH=/opt/torch/.venv/bin:$PATH MAX_JOBS=16 TORCH_CUDA_ARCH_LIST=9.0 PYTHONUNBUFFERED=1
 

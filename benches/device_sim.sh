@@ -11,11 +11,7 @@ OUT=${OUT:-/tmp/isotherm-sim-gpu}
 mkdir -p "$OUT"
 B=$PWD/target/release/isotherm
 
-for f in .gl/*.deb; do dpkg -x "$f" /; done
-ldconfig
-icd=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
-[ -f "$icd" ] && export VK_DRIVER_FILES=$icd
-{ nvidia-smi -L; date -u; nproc; lscpu | grep 'Model name'; } > "$OUT/machine.txt" 2>&1
+. benches/device_env.sh
 
 # The CPU–GPU equality test of CI, here on the NVIDIA driver instead of lavapipe.
 timeout 120 .devbin/gpu_simulator --test-threads 1 --nocapture > "$OUT/equality.txt" 2>&1

@@ -154,8 +154,8 @@ pub struct ThermalFrame {
 enum Integrator {
     /// On the CPU's cores (f64).
     Cpu(FocalPlane),
-    /// On a wgpu device (f32; [`crate::gpu`]), with the edge probes counted so far.
-    Gpu { camera: Box<GpuCamera>, edge_probes: u64 },
+    /// On a wgpu device (f32; [`crate::gpu`]).
+    Gpu(Box<GpuCamera>),
 }
 
 /// The stateful camera: focal-plane filter, FPN, sensor temperature and NUC.
@@ -216,7 +216,7 @@ impl<'a> ThermalCamera<'a> {
                 let size = [camera.width, camera.height];
                 let mut gpu = GpuCamera::new(scene, band, &rig.rays, size, &config.render, &config.microbolometer)?;
                 gpu.steady(&initial_pose, 0.0)?;
-                Integrator::Gpu { camera: Box::new(gpu), edge_probes: 0 }
+                Integrator::Gpu(Box::new(gpu))
             }
         };
         let fpn = FixedPatternNoise::new(&config.fpn, camera.width, camera.height, seed);
@@ -277,7 +277,7 @@ impl<'a> ThermalCamera<'a> {
     pub fn gpu_adapter(&self) -> Option<&str> {
         match &self.plane {
             Integrator::Cpu(_) => None,
-            Integrator::Gpu { camera, .. } => Some(camera.adapter()),
+            Integrator::Gpu(camera) => Some(camera.adapter()),
         }
     }
 
@@ -329,7 +329,7 @@ impl<'a> ThermalCamera<'a> {
         let n = global as u32;
         let plane_time_s = match &self.plane {
             Integrator::Cpu(plane) => plane.time_s(),
-            Integrator::Gpu { camera, .. } => camera.time_s(),
+            Integrator::Gpu(camera) => camera.time_s(),
         };
         let mut times: Vec<f64> = (1..=n).map(|j| step_time(t_k, t_next, j, n)).collect();
         times.insert(0, plane_time_s);
@@ -349,7 +349,7 @@ impl<'a> ThermalCamera<'a> {
                 self.integrate_s += integrating.elapsed().as_secs_f64();
                 Ok(signal)
             }
-            Integrator::Gpu { camera: gpu, edge_probes } => {
+            Integrator::Gpu(gpu) => {
                 let overlaps = event.start_s < t_next && event.end_s > plane_time_s;
                 let shutter = overlaps.then(|| ShutterSpan {
                     start_s: event.start_s,
@@ -367,9 +367,9 @@ impl<'a> ThermalCamera<'a> {
                     grid_poses: &poses,
                     shutter,
                 };
-                let (signal, counts) = gpu.advance(&plan)?;
-                self.primary_rays += counts.samples;
-                *edge_probes += counts.probes;
+                let samples_before = gpu.samples_taken();
+                let signal = gpu.advance(&plan)?;
+                self.primary_rays += gpu.samples_taken() - samples_before;
                 self.integrate_s += integrating.elapsed().as_secs_f64();
                 Ok(signal)
             }
@@ -380,7 +380,7 @@ impl<'a> ThermalCamera<'a> {
     pub fn edge_probes(&self) -> u64 {
         match &self.plane {
             Integrator::Cpu(plane) => plane.edge_probes(),
-            Integrator::Gpu { edge_probes, .. } => *edge_probes,
+            Integrator::Gpu(camera) => camera.edge_probes(),
         }
     }
 
@@ -415,7 +415,7 @@ impl<'a> ThermalCamera<'a> {
     pub fn depth(&mut self, pose: &Pose, t_s: f64) -> Result<(Vec<f32>, Vec<f32>)> {
         let (z, cos) = match &self.plane {
             Integrator::Cpu(_) => self.rig.render_depth(pose, t_s),
-            Integrator::Gpu { camera, .. } => camera.depth(pose, t_s)?,
+            Integrator::Gpu(camera) => camera.depth(pose, t_s)?,
         };
         self.primary_rays += z.len() as u64;
         self.min_depth_m = f64::from(z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
@@ -427,7 +427,7 @@ impl<'a> ThermalCamera<'a> {
     pub fn sharp(&mut self, readout: &Readout) -> Result<Vec<f32>> {
         let image = match &self.plane {
             Integrator::Cpu(_) => self.rig.render_rolling(readout, self.render_index),
-            Integrator::Gpu { camera, .. } => camera.sharp(readout, self.rig.trajectory)?,
+            Integrator::Gpu(camera) => camera.sharp(readout, self.rig.trajectory)?,
         };
         self.render_index += 1;
         self.primary_rays += self.rig.rays.samples.len() as u64;

@@ -131,15 +131,6 @@ pub struct IntervalPlan<'a> {
     pub shutter: Option<ShutterSpan>,
 }
 
-/// Device-side counts of one advance.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct AdvanceCounts {
-    /// Camera-ray samples (step ends and probes).
-    pub samples: u64,
-    /// Of which edge and sub-step probes.
-    pub probes: u64,
-}
-
 struct Buffers {
     params: wgpu::Buffer,
     objects: wgpu::Buffer,
@@ -160,6 +151,8 @@ pub struct GpuCamera {
     timing: Vec<scene_buffers::ObjectTiming>,
     n_pixels: usize,
     time_s: f64,
+    samples_taken: u64,
+    edge_probes: u64,
 }
 
 fn storage(ctx: &Context, label: &str, bytes: usize) -> wgpu::Buffer {
@@ -269,7 +262,17 @@ impl GpuCamera {
         let bind =
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("simulator"), layout: &ctx.layout, entries: &entries });
         let buffers = Buffers { params, objects, grid, steps, out, readback, bind, grid_capacity };
-        Ok(Self { ctx, buffers, base, objects: packed.objects, timing: packed.timing, n_pixels, time_s: 0.0 })
+        Ok(Self {
+            ctx,
+            buffers,
+            base,
+            objects: packed.objects,
+            timing: packed.timing,
+            n_pixels,
+            time_s: 0.0,
+            samples_taken: 0,
+            edge_probes: 0,
+        })
     }
 
     /// The adapter's name and type.
@@ -280,6 +283,17 @@ impl GpuCamera {
     /// The focal plane's current time, s.
     pub fn time_s(&self) -> f64 {
         self.time_s
+    }
+
+    /// Camera-ray samples of the advances so far (step ends and probes), as
+    /// [`crate::microbolometer::FocalPlane::samples_taken`].
+    pub fn samples_taken(&self) -> u64 {
+        self.samples_taken
+    }
+
+    /// Of which edge and sub-step probes.
+    pub fn edge_probes(&self) -> u64 {
+        self.edge_probes
     }
 
     /// Writes the per-dispatch inputs: parameters, the objects at `base_s`, and the grid.
@@ -345,8 +359,8 @@ impl GpuCamera {
     }
 
     /// Advances the focal plane over one interval and returns each pixel's signal (NaN where
-    /// its readout time is not in the interval) and the rays cast.
-    pub fn advance(&mut self, plan: &IntervalPlan) -> Result<(Vec<f64>, AdvanceCounts)> {
+    /// its readout time is not in the interval).
+    pub fn advance(&mut self, plan: &IntervalPlan) -> Result<Vec<f64>> {
         let base = plan.t_first_s;
         let rel = |t: f64| (t - base) as f32;
         let (shutter_start, shutter_end, shutter_l0, shutter_l1) = match plan.shutter {
@@ -372,16 +386,15 @@ impl GpuCamera {
         self.ctx.queue.write_buffer(&self.buffers.steps, 0, bytemuck::cast_slice(plan.steps));
         let records = self.run(Kernel::Advance, true)?;
         self.time_s = plan.t_end_s;
-        let mut counts = AdvanceCounts::default();
         let signal = records
             .iter()
             .map(|r| {
-                counts.samples += u64::from(r[1]) + u64::from(r[2]);
-                counts.probes += u64::from(r[2]);
+                self.samples_taken += u64::from(r[1]) + u64::from(r[2]);
+                self.edge_probes += u64::from(r[2]);
                 f64::from(f32::from_bits(r[0]))
             })
             .collect();
-        Ok((signal, counts))
+        Ok(signal)
     }
 
     /// Exact z depth and incidence cosine at the pixel centres from `pose` at `t_s`.
