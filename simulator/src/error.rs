@@ -42,6 +42,9 @@ pub enum SimError {
     /// The GPU backend: no adapter, a shader the device refuses, a failed dispatch.
     #[error("GPU renderer: {0}")]
     Gpu(String),
+    /// The camera's frames were submitted and collected out of order (a caller's bug).
+    #[error("thermal camera: {0}")]
+    OutOfOrder(&'static str),
     /// Sequence IO error.
     #[error(transparent)]
     Sequence(#[from] isotherm_sequence::Error),

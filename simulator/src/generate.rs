@@ -14,7 +14,7 @@ use crate::imu::ImuSimulation;
 use crate::radiometry::BandRadiance;
 use crate::scenario::{LoadedScenario, Scenario};
 use crate::scene::Scene;
-use crate::thermal_camera::ThermalCamera;
+use crate::thermal_camera::{CollectedFrame, ThermalCamera};
 use crate::trajectory::Trajectory;
 use isotherm_sequence::bag::{BagWriter, StaticTransform};
 use isotherm_sequence::calibration::pose_to_matrix;
@@ -73,15 +73,16 @@ pub struct GenerateSummary {
 /// Wall time of the per-frame stages of the camera loop, s.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StageTimes {
-    /// The thermal frame: sampling plan, rendering and integration, FPN, noise, counts.
+    /// The thermal frame: sampling plan, rendering and integration, FPN, noise, counts (on the
+    /// GPU backend the frame's depth and sharp renders too: they run in its submission).
     pub camera_s: f64,
     /// Of which the temporal sampling plan.
     pub plan_s: f64,
     /// Of which rendering and integrating the focal plane.
     pub integrate_s: f64,
-    /// The exact depth render.
+    /// The exact depth render (CPU backend).
     pub depth_s: f64,
-    /// The sharp ground-truth render.
+    /// The sharp ground-truth render (CPU backend).
     pub sharp_s: f64,
     /// Everything else: image encoding and writing, the depth sensor model, the bag.
     pub outputs_s: f64,
@@ -208,7 +209,10 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
             (summary.renders, summary.primary_rays, summary.nuc_events) = (camera.renders, camera.primary_rays, camera.nuc_events());
             summary.edge_probes = camera.edge_probes();
             summary.gpu_adapter = camera.gpu_adapter().map(str::to_owned);
-            (summary.stage_times.plan_s, summary.stage_times.integrate_s) = (camera.plan_s, camera.integrate_s);
+            let times = &mut summary.stage_times;
+            (times.plan_s, times.integrate_s, times.depth_s, times.sharp_s) =
+                (camera.plan_s, camera.integrate_s, camera.depth_s, camera.sharp_s);
+            times.camera_s -= camera.depth_s + camera.sharp_s;
             Some(written.calibration)
         }
         None => None,
@@ -324,22 +328,27 @@ fn camera_loop(
     let (w, h) = (camera.rig.camera.width, camera.rig.camera.height);
     let dropped = crate::dropouts::dropped_frames(n_frames, scenario.camera.drop_fraction, scenario.seed);
     let (mut frames, mut depth_frames, mut gt_poses) = (Vec::with_capacity(n_frames), Vec::new(), Vec::with_capacity(n_frames));
+    // Submit, collect, submit the next, then write: on the GPU backend the device renders frame
+    // k + 1 while this thread writes frame k (on the CPU backend `submit` only steps the
+    // shutter controller and `collect` does the work, in the same order as before).
+    let want_sharp = scenario.output.ground_truth_images;
+    if n_frames > 0 {
+        camera.submit(0, want_sharp)?;
+    }
     for (k, &is_dropped) in dropped.iter().enumerate() {
         // A dropped frame is simulated in full (every stateful model and random stream runs
         // on, so the delivered frames do not depend on which drop); only its thermal outputs
         // are not written. The depth sensor is a device of its own and still delivers.
         let delivered = !is_dropped;
         let started = std::time::Instant::now();
-        let frame = camera.frame(k)?;
-        let framed = std::time::Instant::now();
-        let t_mid = frame.readout.mid_s(w, h);
+        let collected = camera.collect()?;
+        if k + 1 < n_frames {
+            camera.submit(k + 1, want_sharp)?;
+        }
+        let submitted = std::time::Instant::now();
+        let CollectedFrame { frame, t_mid_s: t_mid, mid_pose, exact_z, cos_incidence, sharp } = collected;
         let stamp_ns = seconds_to_ns(t_mid - timeshift_s);
         let filename = frame_file_name(k, "png");
-        let mid_pose = camera.rig.trajectory.pose(t_mid);
-        let (exact_z, cos_incidence) = camera.depth(&mid_pose, t_mid)?;
-        let depth_rendered = std::time::Instant::now();
-        let sharp = if scenario.output.ground_truth_images { Some(camera.sharp(&frame.readout)?) } else { None };
-        let sharp_rendered = std::time::Instant::now();
         let raw = GrayImageU16 { width: w, height: h, data: frame.counts };
         if delivered {
             summary.nuc_frames += usize::from(frame.frozen);
@@ -393,10 +402,8 @@ fn camera_loop(
             }
         }
         let times = &mut summary.stage_times;
-        times.camera_s += (framed - started).as_secs_f64();
-        times.depth_s += (depth_rendered - framed).as_secs_f64();
-        times.sharp_s += (sharp_rendered - depth_rendered).as_secs_f64();
-        times.outputs_s += sharp_rendered.elapsed().as_secs_f64();
+        times.camera_s += (submitted - started).as_secs_f64();
+        times.outputs_s += submitted.elapsed().as_secs_f64();
         progress(k + 1, n_frames);
     }
     records::write_frames_csv(&out.dir.join(CAM0_FRAMES), &frames)?;

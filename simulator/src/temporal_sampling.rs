@@ -202,23 +202,54 @@ fn image_of_box(camera: &PinholeRadtan, bounds: &[Vector3<f64>; 2], cameras_from
     }
 }
 
-/// Largest value within a (2·radius + 1)² square, separably (rows, then columns).
+/// Largest value within a (2·radius + 1)² square, separably: rows, then (through a transpose)
+/// columns. Each pass is van Herk / Gil-Werman's running maximum, three comparisons per value
+/// whatever the radius; the plain window scan it replaced cost 2·radius + 1 per value and was
+/// most of the plan at 640×512 (radius 50–100 px in fast motion; `isotherm bench` shows the
+/// plan's share).
 fn dilate(values: &[u32], w: usize, h: usize, radius: usize) -> Vec<u32> {
-    let mut rows = vec![0u32; values.len()];
-    rows.par_chunks_mut(w).enumerate().for_each(|(row, out)| {
-        let line = &values[row * w..(row + 1) * w];
-        for (col, o) in out.iter_mut().enumerate() {
-            *o = line[col.saturating_sub(radius)..(col + radius + 1).min(w)].iter().copied().max().unwrap_or(0);
-        }
-    });
+    let rows = max_along_rows(values, w, radius);
+    let columns = max_along_rows(&transpose(&rows, w, h), h, radius);
+    transpose(&columns, h, w)
+}
+
+/// Each row of a `w`-wide image replaced by its sliding maximum of radius `radius`.
+fn max_along_rows(values: &[u32], w: usize, radius: usize) -> Vec<u32> {
     let mut out = vec![0u32; values.len()];
-    out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
-        let (lo, hi) = (row.saturating_sub(radius), (row + radius + 1).min(h));
-        for (col, o) in line.iter_mut().enumerate() {
-            *o = (lo..hi).map(|r| rows[r * w + col]).max().unwrap_or(0);
+    out.par_chunks_mut(w).zip(values.par_chunks(w)).for_each(|(out, line)| sliding_max(line, radius, out));
+    out
+}
+
+/// `image` (`w` wide, `h` high) transposed.
+fn transpose(image: &[u32], w: usize, h: usize) -> Vec<u32> {
+    let mut out = vec![0u32; image.len()];
+    out.par_chunks_mut(h).enumerate().for_each(|(col, line)| {
+        for (row, o) in line.iter_mut().enumerate() {
+            *o = image[row * w + col];
         }
     });
     out
+}
+
+/// out[x] = max(line[x − radius ..= x + radius] ∩ line). The line is padded by `radius` zeros
+/// on both sides (the values are counts ≥ 0, so the padding never wins) and cut into blocks of
+/// k = 2·radius + 1; a window of k then spans at most two blocks, and its maximum is the
+/// suffix maximum of its first block's part with the prefix maximum of its second's.
+fn sliding_max(line: &[u32], radius: usize, out: &mut [u32]) {
+    let (n, k) = (line.len(), 2 * radius + 1);
+    let padded_len = n + 2 * radius;
+    let at = |i: usize| if i < radius || i >= radius + n { 0 } else { line[i - radius] };
+    let mut prefix = vec![0u32; padded_len];
+    let mut suffix = vec![0u32; padded_len];
+    for i in 0..padded_len {
+        prefix[i] = if i % k == 0 { at(i) } else { prefix[i - 1].max(at(i)) };
+    }
+    for i in (0..padded_len).rev() {
+        suffix[i] = if i + 1 == padded_len || (i + 1) % k == 0 { at(i) } else { suffix[i + 1].max(at(i)) };
+    }
+    for (x, o) in out.iter_mut().enumerate() {
+        *o = suffix[x].max(prefix[x + 2 * radius]);
+    }
 }
 
 #[cfg(test)]
@@ -236,6 +267,32 @@ mod tests {
                 let inside = row.abs_diff(2) <= 1 && col.abs_diff(3) <= 1;
                 assert_eq!(out[row * w + col], if inside { 9 } else { 1 }, "({col}, {row})");
             }
+        }
+    }
+
+    /// The window scan the running maximum replaced, as the reference.
+    fn dilate_by_scanning(values: &[u32], w: usize, h: usize, radius: usize) -> Vec<u32> {
+        let window = |lo: usize, hi: usize, f: &dyn Fn(usize) -> u32| (lo..hi).map(f).max().unwrap_or(0);
+        let rows: Vec<u32> = (0..w * h)
+            .map(|i| {
+                let (row, col) = (i / w, i % w);
+                window(col.saturating_sub(radius), (col + radius + 1).min(w), &|c| values[row * w + c])
+            })
+            .collect();
+        (0..w * h)
+            .map(|i| {
+                let (row, col) = (i / w, i % w);
+                window(row.saturating_sub(radius), (row + radius + 1).min(h), &|r| rows[r * w + col])
+            })
+            .collect()
+    }
+
+    #[test]
+    fn running_maximum_equals_the_window_scan_at_every_radius() {
+        let (w, h) = (37, 23);
+        let values: Vec<u32> = (0..w * h).map(|i| ((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 54) as u32).collect();
+        for radius in [0, 1, 2, 3, 5, 11, 18, 22, 36, 37, 80] {
+            assert_eq!(dilate(&values, w, h, radius), dilate_by_scanning(&values, w, h, radius), "radius {radius}");
         }
     }
 }

@@ -7,7 +7,7 @@ use crate::adc::Adc;
 use crate::camera::{PinholeRadtan, RayTable};
 use crate::error::Result;
 use crate::fpn::FixedPatternNoise;
-use crate::gpu::{GpuCamera, IntervalPlan, ShutterSpan};
+use crate::gpu::{FrameWork, GpuCamera, IntervalPlan, ShutterSpan};
 use crate::microbolometer::{step_time, FocalPlane, Incident, IncidentSource, Sampling};
 use crate::noise::{PixelDefect, TemporalNoise};
 use crate::nuc::{NucController, SensorTemperature};
@@ -182,8 +182,53 @@ pub struct ThermalCamera<'a> {
     pub primary_rays: u64,
     /// Wall time spent planning the temporal sampling, s (diagnostics, no output depends on it).
     pub plan_s: f64,
-    /// Wall time spent rendering and integrating the focal plane, s (likewise).
+    /// Wall time spent rendering and integrating the focal plane, s (likewise; on the GPU
+    /// backend: submitting the frame and waiting for it, its depth and sharp renders included).
     pub integrate_s: f64,
+    /// Wall time of the CPU backend's exact depth render, s.
+    pub depth_s: f64,
+    /// Wall time of the CPU backend's sharp render, s.
+    pub sharp_s: f64,
+    pending: Option<PendingFrame>,
+}
+
+/// A frame between [`ThermalCamera::submit`] and [`ThermalCamera::collect`].
+struct PendingFrame {
+    k: usize,
+    frozen: bool,
+    readout: Readout,
+    t_next: f64,
+    t_mid_s: f64,
+    mid_pose: Pose,
+    sharp: bool,
+}
+
+/// One interval's temporal sampling.
+struct SamplingPlan {
+    /// Renders of the global (fine) grid.
+    global: usize,
+    /// Each pixel's steps.
+    steps: Vec<u32>,
+    /// Grid times, the first the focal plane's current time.
+    times: Vec<f64>,
+    /// Poses at `times` (the first at the readout start).
+    poses: Vec<Pose>,
+}
+
+/// A finished frame with its ground truth.
+pub struct CollectedFrame {
+    /// The thermal frame.
+    pub frame: ThermalFrame,
+    /// Mid-readout time, s.
+    pub t_mid_s: f64,
+    /// The camera pose at mid-readout.
+    pub mid_pose: Pose,
+    /// Exact z depth at the pixel centres at mid-readout (∞ where the ray misses).
+    pub exact_z: Vec<f32>,
+    /// Incidence cosine at the pixel centres.
+    pub cos_incidence: Vec<f32>,
+    /// Sharp radiance at every pixel's readout time, where asked for.
+    pub sharp: Option<Vec<f32>>,
 }
 
 impl<'a> ThermalCamera<'a> {
@@ -238,6 +283,9 @@ impl<'a> ThermalCamera<'a> {
             primary_rays: 0,
             plan_s: 0.0,
             integrate_s: 0.0,
+            depth_s: 0.0,
+            sharp_s: 0.0,
+            pending: None,
         })
     }
 
@@ -281,27 +329,96 @@ impl<'a> ThermalCamera<'a> {
         }
     }
 
-    /// Simulates frame `k` (readout starting at k / rate).
-    pub fn frame(&mut self, k: usize) -> Result<ThermalFrame> {
+    /// Starts frame `k` (readout starting at k / rate): the shutter controller steps to it and,
+    /// on the GPU backend, the frame's whole render — the focal plane over the interval, the
+    /// exact depth at mid-readout and, with `sharp`, the ground-truth sharp render — is queued
+    /// on the device. [`ThermalCamera::collect`] finishes it; frames go submit, collect,
+    /// submit, …, so the caller can write frame k while the device renders frame k + 1.
+    pub fn submit(&mut self, k: usize, sharp: bool) -> Result<()> {
+        if self.pending.is_some() {
+            return Err(crate::error::SimError::OutOfOrder("a frame was submitted before the previous one was collected"));
+        }
         let (c, m) = (self.config, &self.config.microbolometer);
         let (w, h) = (self.rig.camera.width, self.rig.camera.height);
         let t_k = k as f64 / c.rate_hz;
         let t_next = (k + 1) as f64 / c.rate_hz;
         let frozen = self.nuc.update(t_k, &self.sensor);
         let readout = Readout { first_row_s: t_k, line_time_s: m.line_time_s, pixel_time_s: m.pixel_time_s };
-        let signal = self.integrate(&readout, t_next)?;
-        let t_mid = readout.mid_s(w, h);
-        let offsets = self.fpn.offsets(self.nuc.drift_k(t_mid, &self.sensor), self.nuc.current.index);
-        let counts = match (&self.last_counts, frozen) {
-            (Some(last), true) => last.clone(),
-            _ => self.quantise(k, &signal, &offsets),
-        };
-        self.last_counts = Some(counts.clone());
-        Ok(ThermalFrame { readout, frozen, signal, offsets, counts })
+        let t_mid_s = readout.mid_s(w, h);
+        let mid_pose = self.rig.trajectory.pose(t_mid_s);
+        if matches!(self.plane, Integrator::Gpu(_)) {
+            let submitting = std::time::Instant::now();
+            let plan = self.plan(&readout, t_next);
+            let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
+            let Integrator::Gpu(gpu) = &mut self.plane else { unreachable!("matched above") };
+            let plane_time_s = plan.times[0];
+            let overlaps = event.start_s < t_next && event.end_s > plane_time_s;
+            let shutter = overlaps.then(|| ShutterSpan {
+                start_s: event.start_s,
+                end_s: event.end_s,
+                radiance_start: band.radiance(sensor.at(plane_time_s)),
+                radiance_end: band.radiance(sensor.at(t_next)),
+            });
+            let advance = IntervalPlan {
+                t_first_s: t_k,
+                t_end_s: t_next,
+                steps: &plan.steps,
+                fine_steps: plan.global as u32,
+                readout: &readout,
+                grid_times_s: &plan.times,
+                grid_poses: &plan.poses,
+                shutter,
+            };
+            let work =
+                FrameWork { advance, depth_pose: mid_pose, depth_t_s: t_mid_s, sharp: sharp.then_some((&readout, self.rig.trajectory)) };
+            gpu.submit_frame(&work)?;
+            self.render_index += plan.global as u64 + u64::from(sharp);
+            self.renders += plan.global;
+            self.integrate_s += submitting.elapsed().as_secs_f64();
+        }
+        self.pending = Some(PendingFrame { k, frozen, readout, t_next, t_mid_s, mid_pose, sharp });
+        Ok(())
     }
 
-    /// Runs the focal plane over [readout start, t_next) and returns each pixel's signal.
-    fn integrate(&mut self, readout: &Readout, t_next: f64) -> Result<Vec<f64>> {
+    /// Finishes the submitted frame: its signal (rendered now on the CPU backend, read back on
+    /// the GPU), FPN, noise and counts, the exact depth (which also sets the next frame's
+    /// sampling plan) and the sharp render.
+    pub fn collect(&mut self) -> Result<CollectedFrame> {
+        let p = self.pending.take().ok_or(crate::error::SimError::OutOfOrder("no submitted frame to collect"))?;
+        let (signal, exact_z, cos_incidence, sharp) = if let Integrator::Gpu(gpu) = &mut self.plane {
+            let waiting = std::time::Instant::now();
+            let samples_before = gpu.samples_taken();
+            let r = gpu.collect_frame()?;
+            self.primary_rays += gpu.samples_taken() - samples_before;
+            self.integrate_s += waiting.elapsed().as_secs_f64();
+            (r.signal, r.depth_m, r.cos_incidence, r.sharp)
+        } else {
+            let signal = self.integrate_on_cpu(&p.readout, p.t_next);
+            let depth_started = std::time::Instant::now();
+            let (z, cos) = self.rig.render_depth(&p.mid_pose, p.t_mid_s);
+            let sharp_started = std::time::Instant::now();
+            self.depth_s += (sharp_started - depth_started).as_secs_f64();
+            let sharp = p.sharp.then(|| self.rig.render_rolling(&p.readout, self.render_index));
+            self.render_index += u64::from(p.sharp);
+            self.sharp_s += sharp_started.elapsed().as_secs_f64();
+            (signal, z, cos, sharp)
+        };
+        self.primary_rays += exact_z.len() as u64 + if sharp.is_some() { self.rig.rays.samples.len() as u64 } else { 0 };
+        self.min_depth_m = f64::from(exact_z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
+        self.last_depth = Some(DepthSnapshot { time_s: p.t_mid_s, world_from_camera: p.mid_pose, depth_m: exact_z.clone() });
+        let offsets = self.fpn.offsets(self.nuc.drift_k(p.t_mid_s, &self.sensor), self.nuc.current.index);
+        let counts = match (&self.last_counts, p.frozen) {
+            (Some(last), true) => last.clone(),
+            _ => self.quantise(p.k, &signal, &offsets),
+        };
+        self.last_counts = Some(counts.clone());
+        let frame = ThermalFrame { readout: p.readout, frozen: p.frozen, signal, offsets, counts };
+        Ok(CollectedFrame { frame, t_mid_s: p.t_mid_s, mid_pose: p.mid_pose, exact_z, cos_incidence, sharp })
+    }
+
+    /// The interval's sampling plan: the global grid and each pixel's steps (per-pixel where
+    /// the last depth frame allows it).
+    fn plan(&mut self, readout: &Readout, t_next: f64) -> SamplingPlan {
         let (m, camera) = (&self.config.microbolometer, &self.rig.camera);
         let t_k = readout.first_row_s;
         let focal_px = camera.intrinsics[0].max(camera.intrinsics[1]);
@@ -323,57 +440,38 @@ impl<'a> ThermalCamera<'a> {
             }
             _ => vec![global as u32; camera.width * camera.height],
         };
-        self.plan_s += planning.elapsed().as_secs_f64();
-        let integrating = std::time::Instant::now();
-        let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
-        let n = global as u32;
         let plane_time_s = match &self.plane {
             Integrator::Cpu(plane) => plane.time_s(),
             Integrator::Gpu(camera) => camera.time_s(),
         };
+        let n = global as u32;
         let mut times: Vec<f64> = (1..=n).map(|j| step_time(t_k, t_next, j, n)).collect();
         times.insert(0, plane_time_s);
         let poses: Vec<Pose> =
             std::iter::once(self.rig.trajectory.pose(t_k)).chain(times[1..].iter().map(|&t| self.rig.trajectory.pose(t))).collect();
+        self.plan_s += planning.elapsed().as_secs_f64();
+        SamplingPlan { global, steps, times, poses }
+    }
+
+    /// Runs the CPU focal plane over [readout start, t_next) and returns each pixel's signal.
+    fn integrate_on_cpu(&mut self, readout: &Readout, t_next: f64) -> Vec<f64> {
+        let plan = self.plan(readout, t_next);
+        let integrating = std::time::Instant::now();
+        let t_k = readout.first_row_s;
+        let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
+        let n = plan.global as u32;
         self.render_index += u64::from(n);
-        self.renders += global;
-        match &mut self.plane {
-            Integrator::Cpu(plane) => {
-                let mut signal = vec![f64::NAN; camera.width * camera.height];
-                let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
-                let first_render_index = self.render_index - u64::from(n);
-                let source = IntervalSource { rig: &self.rig, times, poses, first_render_index, shutter: &shutter };
-                let samples_before = plane.samples_taken();
-                plane.advance(t_k, t_next, &steps, n, readout, &source, &mut signal);
-                self.primary_rays += plane.samples_taken() - samples_before;
-                self.integrate_s += integrating.elapsed().as_secs_f64();
-                Ok(signal)
-            }
-            Integrator::Gpu(gpu) => {
-                let overlaps = event.start_s < t_next && event.end_s > plane_time_s;
-                let shutter = overlaps.then(|| ShutterSpan {
-                    start_s: event.start_s,
-                    end_s: event.end_s,
-                    radiance_start: band.radiance(sensor.at(plane_time_s)),
-                    radiance_end: band.radiance(sensor.at(t_next)),
-                });
-                let plan = IntervalPlan {
-                    t_first_s: t_k,
-                    t_end_s: t_next,
-                    steps: &steps,
-                    fine_steps: n,
-                    readout,
-                    grid_times_s: &times,
-                    grid_poses: &poses,
-                    shutter,
-                };
-                let samples_before = gpu.samples_taken();
-                let signal = gpu.advance(&plan)?;
-                self.primary_rays += gpu.samples_taken() - samples_before;
-                self.integrate_s += integrating.elapsed().as_secs_f64();
-                Ok(signal)
-            }
-        }
+        self.renders += plan.global;
+        let Integrator::Cpu(plane) = &mut self.plane else { unreachable!("the CPU backend's integration") };
+        let mut signal = vec![f64::NAN; self.rig.camera.width * self.rig.camera.height];
+        let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
+        let first_render_index = self.render_index - u64::from(n);
+        let source = IntervalSource { rig: &self.rig, times: plan.times, poses: plan.poses, first_render_index, shutter: &shutter };
+        let samples_before = plane.samples_taken();
+        plane.advance(t_k, t_next, &plan.steps, n, readout, &source, &mut signal);
+        self.primary_rays += plane.samples_taken() - samples_before;
+        self.integrate_s += integrating.elapsed().as_secs_f64();
+        signal
     }
 
     /// Rays spent locating edge crossings so far (included in `primary_rays`).
@@ -408,29 +506,5 @@ impl<'a> ThermalCamera<'a> {
                 }
             })
             .collect()
-    }
-
-    /// Exact depth and incidence cosines at `t_s` (global shutter); also sets the depth bound
-    /// that the next frame's sampler uses.
-    pub fn depth(&mut self, pose: &Pose, t_s: f64) -> Result<(Vec<f32>, Vec<f32>)> {
-        let (z, cos) = match &self.plane {
-            Integrator::Cpu(_) => self.rig.render_depth(pose, t_s),
-            Integrator::Gpu(camera) => camera.depth(pose, t_s)?,
-        };
-        self.primary_rays += z.len() as u64;
-        self.min_depth_m = f64::from(z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
-        self.last_depth = Some(DepthSnapshot { time_s: t_s, world_from_camera: *pose, depth_m: z.clone() });
-        Ok((z, cos))
-    }
-
-    /// Sharp radiance at every pixel's readout time (ground truth).
-    pub fn sharp(&mut self, readout: &Readout) -> Result<Vec<f32>> {
-        let image = match &self.plane {
-            Integrator::Cpu(_) => self.rig.render_rolling(readout, self.render_index),
-            Integrator::Gpu(camera) => camera.sharp(readout, self.rig.trajectory)?,
-        };
-        self.render_index += 1;
-        self.primary_rays += self.rig.rays.samples.len() as u64;
-        Ok(image)
     }
 }

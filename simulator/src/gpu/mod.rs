@@ -131,21 +131,109 @@ pub struct IntervalPlan<'a> {
     pub shutter: Option<ShutterSpan>,
 }
 
-struct Buffers {
+/// The results of one frame's submission ([`GpuCamera::submit_frame`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameReadback {
+    /// Each pixel's signal (NaN where its readout time is not in the interval).
+    pub signal: Vec<f64>,
+    /// Exact z depth at the pixel centres (∞ where the ray misses).
+    pub depth_m: Vec<f32>,
+    /// Incidence cosine at the pixel centres.
+    pub cos_incidence: Vec<f32>,
+    /// Sharp rolling-shutter radiance, where asked for.
+    pub sharp: Option<Vec<f32>>,
+}
+
+/// One frame's work on the device: the interval's advance, the exact depth from `depth_pose`
+/// at `depth_t_s`, and optionally the sharp render of `sharp`'s readout.
+pub struct FrameWork<'a> {
+    /// The focal plane's interval.
+    pub advance: IntervalPlan<'a>,
+    /// Pose of the depth render.
+    pub depth_pose: Pose,
+    /// Time of the depth render, s.
+    pub depth_t_s: f64,
+    /// The sharp render's readout and trajectory, where the ground truth is written.
+    pub sharp: Option<(&'a Readout, &'a Trajectory)>,
+}
+
+/// A dispatch's own inputs and output: every kernel of a frame has its slot, so that one
+/// submission holds the advance, the depth and the sharp render (`queue.write_buffer` lands
+/// before the whole submission, so dispatches in it cannot share a parameter block).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SlotId {
+    /// The advance and the steady state.
+    Plane = 0,
+    Depth = 1,
+    Sharp = 2,
+}
+
+struct Slot {
     params: wgpu::Buffer,
     objects: wgpu::Buffer,
     grid: wgpu::Buffer,
-    steps: wgpu::Buffer,
+    grid_capacity: usize,
     out: wgpu::Buffer,
     readback: wgpu::Buffer,
     bind: wgpu::BindGroup,
-    grid_capacity: usize,
+}
+
+/// The shared buffers' bindings (1 nodes, 2 shapes, 4 floats, 6 rays, 7 steps, 8 state,
+/// 9 incident); a slot adds 0 params, 3 objects, 5 grid and 10 out.
+struct Shared<'a> {
+    nodes: &'a wgpu::Buffer,
+    shapes: &'a wgpu::Buffer,
+    floats: &'a wgpu::Buffer,
+    rays: &'a wgpu::Buffer,
+    steps: &'a wgpu::Buffer,
+    state: &'a wgpu::Buffer,
+    incident: &'a wgpu::Buffer,
+}
+
+impl Slot {
+    fn new(ctx: &Context, shared: &Shared, objects: &[ObjectRecord], grid_capacity: usize, n_pixels: usize) -> Self {
+        let out_bytes = n_pixels * 16;
+        let params = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("params"),
+            size: std::mem::size_of::<Params>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let objects = filled(ctx, "objects", objects);
+        let grid = storage(ctx, "grid", grid_capacity * std::mem::size_of::<GridPose>());
+        let out = storage(ctx, "out", out_bytes);
+        let readback = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: (out_bytes as u64).max(16).next_multiple_of(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let all = [
+            &params,
+            shared.nodes,
+            shared.shapes,
+            &objects,
+            shared.floats,
+            &grid,
+            shared.rays,
+            shared.steps,
+            shared.state,
+            shared.incident,
+            &out,
+        ];
+        let entries: Vec<wgpu::BindGroupEntry<'_>> =
+            all.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
+        let bind =
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("simulator"), layout: &ctx.layout, entries: &entries });
+        Self { params, objects, grid, grid_capacity, out, readback, bind }
+    }
 }
 
 /// The camera's rays, scene and focal plane on the device.
 pub struct GpuCamera {
     ctx: Arc<Context>,
-    buffers: Buffers,
+    steps: wgpu::Buffer,
+    slots: [Slot; 3],
     base: Params,
     objects: Vec<ObjectRecord>,
     timing: Vec<scene_buffers::ObjectTiming>,
@@ -153,6 +241,8 @@ pub struct GpuCamera {
     time_s: f64,
     samples_taken: u64,
     edge_probes: u64,
+    /// A submitted frame not yet collected: whether it renders the sharp image.
+    pending: Option<bool>,
 }
 
 fn storage(ctx: &Context, label: &str, bytes: usize) -> wgpu::Buffer {
@@ -213,11 +303,12 @@ impl GpuCamera {
             ..Params::default()
         };
         let ray_data: Vec<[f32; 4]> = rays.samples.iter().chain(&rays.centre).map(|r| [r.x as f32, r.y as f32, r.z as f32, 0.0]).collect();
-        // The interval's grid, or one pose per row (per pixel where columns are read apart) of
-        // the sharp render.
+        // The interval's grid; one pose per row (per pixel where columns are read apart) of the
+        // sharp render; one pose of the depth render.
         let per_pixel_poses = if sensor.pixel_time_s > 0.0 { n_pixels } else { 0 };
-        let grid_capacity = (height + 1).max(sensor.max_samples_per_frame + 2).max(per_pixel_poses);
-        let largest = [ray_data.len() * 16, n_pixels * spp * 8, n_pixels * 16, grid_capacity * std::mem::size_of::<GridPose>()]
+        let plane_grid = sensor.max_samples_per_frame + 2;
+        let sharp_grid = (height + 1).max(per_pixel_poses);
+        let largest = [ray_data.len() * 16, n_pixels * spp * 8, n_pixels * 16, sharp_grid.max(plane_grid) * std::mem::size_of::<GridPose>()]
             .into_iter()
             .chain([packed.floats.len() * 4, packed.shapes.len() * 64, packed.nodes.len() * 48])
             .max()
@@ -233,38 +324,27 @@ impl GpuCamera {
                 bindable as f64 / 1048576.0
             )));
         }
-        let out_bytes = n_pixels * 16;
-        let params = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("params"),
-            size: std::mem::size_of::<Params>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
         let nodes = filled(&ctx, "nodes", &packed.nodes);
         let shapes = filled(&ctx, "shapes", &packed.shapes);
-        let objects = filled(&ctx, "objects", &packed.objects);
         let floats = filled(&ctx, "floats", &packed.floats);
-        let grid = storage(&ctx, "grid", grid_capacity * std::mem::size_of::<GridPose>());
         let ray_buffer = filled(&ctx, "rays", &ray_data);
         let steps = storage(&ctx, "steps", n_pixels * 4);
         let state = storage(&ctx, "state", n_pixels * 4);
         let incident = storage(&ctx, "incident", n_pixels * spp * 8);
-        let out = storage(&ctx, "out", out_bytes);
-        let readback = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: (out_bytes as u64).max(16).next_multiple_of(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let all = [&params, &nodes, &shapes, &objects, &floats, &grid, &ray_buffer, &steps, &state, &incident, &out];
-        let entries: Vec<wgpu::BindGroupEntry<'_>> =
-            all.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
-        let bind =
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("simulator"), layout: &ctx.layout, entries: &entries });
-        let buffers = Buffers { params, objects, grid, steps, out, readback, bind, grid_capacity };
+        let shared = Shared {
+            nodes: &nodes,
+            shapes: &shapes,
+            floats: &floats,
+            rays: &ray_buffer,
+            steps: &steps,
+            state: &state,
+            incident: &incident,
+        };
+        let slots = [plane_grid, 1, sharp_grid].map(|grid| Slot::new(&ctx, &shared, &packed.objects, grid, n_pixels));
         Ok(Self {
             ctx,
-            buffers,
+            steps,
+            slots,
             base,
             objects: packed.objects,
             timing: packed.timing,
@@ -272,6 +352,7 @@ impl GpuCamera {
             time_s: 0.0,
             samples_taken: 0,
             edge_probes: 0,
+            pending: None,
         })
     }
 
@@ -280,7 +361,7 @@ impl GpuCamera {
         &self.ctx.adapter_name
     }
 
-    /// The focal plane's current time, s.
+    /// The focal plane's current time, s (after the last submitted advance).
     pub fn time_s(&self) -> f64 {
         self.time_s
     }
@@ -296,71 +377,125 @@ impl GpuCamera {
         self.edge_probes
     }
 
-    /// Writes the per-dispatch inputs: parameters, the objects at `base_s`, and the grid.
-    fn upload(&self, params: &Params, base_s: f64, grid: &[GridPose]) -> Result<()> {
-        if grid.len() > self.buffers.grid_capacity {
-            return Err(SimError::Gpu(format!("{} poses in one dispatch, capacity {}", grid.len(), self.buffers.grid_capacity)));
+    /// Writes slot `id`'s inputs: parameters, the objects at `base_s`, and the grid.
+    fn upload(&self, id: SlotId, params: &Params, base_s: f64, grid: &[GridPose]) -> Result<()> {
+        let slot = &self.slots[id as usize];
+        if grid.len() > slot.grid_capacity {
+            return Err(SimError::Gpu(format!("{} poses in one dispatch, capacity {}", grid.len(), slot.grid_capacity)));
         }
         let objects: Vec<ObjectRecord> = self.objects.iter().zip(&self.timing).map(|(o, t)| o.at(t, base_s)).collect();
         let queue = &self.ctx.queue;
-        queue.write_buffer(&self.buffers.params, 0, bytemuck::bytes_of(params));
+        queue.write_buffer(&slot.params, 0, bytemuck::bytes_of(params));
         if !objects.is_empty() {
-            queue.write_buffer(&self.buffers.objects, 0, bytemuck::cast_slice(&objects));
+            queue.write_buffer(&slot.objects, 0, bytemuck::cast_slice(&objects));
         }
-        queue.write_buffer(&self.buffers.grid, 0, bytemuck::cast_slice(grid));
+        queue.write_buffer(&slot.grid, 0, bytemuck::cast_slice(grid));
         Ok(())
     }
 
-    /// Runs `kernel` over every pixel and returns the `out` records (4 words per pixel), or
-    /// nothing for the steady state.
-    fn run(&self, kernel: Kernel, read: bool) -> Result<Vec<[u32; 4]>> {
-        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(kernel.entry()) });
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
-            pass.set_pipeline(self.ctx.pipeline(kernel));
-            pass.set_bind_group(0, &self.buffers.bind, &[]);
-            // Rows of 64 workgroups: far below the 65535 per dimension, and every image of more
-            // than 4096 pixels (the tests' too) runs the two-dimensional indexing.
-            let groups = self.n_pixels.div_ceil(WORKGROUP);
-            let x = groups.min(64);
-            pass.dispatch_workgroups(x as u32, groups.div_ceil(x) as u32, 1);
-        }
+    /// Submits `kernels`, in order, each over every pixel with its slot's inputs; those marked
+    /// `true` copy their `out` records to the slot's readback buffer.
+    fn submit(&self, kernels: &[(Kernel, SlotId, bool)]) {
+        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("simulator frame") });
         let bytes = (self.n_pixels * 16) as u64;
-        if read {
-            enc.copy_buffer_to_buffer(&self.buffers.out, 0, &self.buffers.readback, 0, bytes);
+        for &(kernel, id, read) in kernels {
+            let slot = &self.slots[id as usize];
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(kernel.entry()), timestamp_writes: None });
+                pass.set_pipeline(self.ctx.pipeline(kernel));
+                pass.set_bind_group(0, &slot.bind, &[]);
+                // Rows of 64 workgroups: far below the 65535 per dimension, and every image of
+                // more than 4096 pixels (the tests' too) runs the two-dimensional indexing.
+                let groups = self.n_pixels.div_ceil(WORKGROUP);
+                let x = groups.min(64);
+                pass.dispatch_workgroups(x as u32, groups.div_ceil(x) as u32, 1);
+            }
+            if read {
+                enc.copy_buffer_to_buffer(&slot.out, 0, &slot.readback, 0, bytes);
+            }
         }
         self.ctx.queue.submit([enc.finish()]);
-        if !read {
-            return Ok(Vec::new());
-        }
+    }
+
+    /// Waits for the device and returns the `out` records (4 words per pixel) of `ids`.
+    fn read(&self, ids: &[SlotId]) -> Result<Vec<Vec<[u32; 4]>>> {
+        let bytes = (self.n_pixels * 16) as u64;
         let (tx, rx) = std::sync::mpsc::channel();
-        self.buffers.readback.map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
-            let _ = tx.send(r);
-        });
+        for &id in ids {
+            let tx = tx.clone();
+            self.slots[id as usize].readback.map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
+                let _ = tx.send(r);
+            });
+        }
         self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| SimError::Gpu(format!("waiting for the device: {e}")))?;
-        rx.recv()
-            .map_err(|_| SimError::Gpu("the readback was never mapped".into()))?
-            .map_err(|e| SimError::Gpu(format!("mapping the readback: {e}")))?;
-        let records = {
-            let view = self.buffers.readback.get_mapped_range(0..bytes).map_err(|e| SimError::Gpu(format!("reading back: {e}")))?;
-            bytemuck::pod_collect_to_vec::<u8, [u32; 4]>(&view)
-        };
-        self.buffers.readback.unmap();
-        Ok(records)
+        for _ in ids {
+            rx.recv()
+                .map_err(|_| SimError::Gpu("the readback was never mapped".into()))?
+                .map_err(|e| SimError::Gpu(format!("mapping the readback: {e}")))?;
+        }
+        ids.iter()
+            .map(|&id| {
+                let readback = &self.slots[id as usize].readback;
+                let records = {
+                    let view = readback.get_mapped_range(0..bytes).map_err(|e| SimError::Gpu(format!("reading back: {e}")))?;
+                    bytemuck::pod_collect_to_vec::<u8, [u32; 4]>(&view)
+                };
+                readback.unmap();
+                Ok(records)
+            })
+            .collect()
     }
 
     /// Steady state on the view from `pose` at `t_s`: every sample's incident radiance, the
     /// filter at their mean; the focal plane's time becomes `t_s`.
     pub fn steady(&mut self, pose: &Pose, t_s: f64) -> Result<()> {
-        self.upload(&Params { n_grid: 1, ..self.base }, t_s, &[grid_pose(pose, 0.0)])?;
-        self.run(Kernel::Steady, false)?;
+        self.upload(SlotId::Plane, &Params { n_grid: 1, ..self.base }, t_s, &[grid_pose(pose, 0.0)])?;
+        self.submit(&[(Kernel::Steady, SlotId::Plane, false)]);
         self.time_s = t_s;
         Ok(())
     }
 
-    /// Advances the focal plane over one interval and returns each pixel's signal (NaN where
-    /// its readout time is not in the interval).
-    pub fn advance(&mut self, plan: &IntervalPlan) -> Result<Vec<f64>> {
+    /// Queues one frame — the focal plane over the interval, the exact depth and, where asked,
+    /// the sharp render — in one submission, and returns without waiting: the CPU can work on
+    /// the previous frame's outputs meanwhile. [`GpuCamera::collect_frame`] reads it back.
+    pub fn submit_frame(&mut self, work: &FrameWork) -> Result<()> {
+        if self.pending.is_some() {
+            return Err(SimError::OutOfOrder("a frame was submitted before the previous one was collected"));
+        }
+        self.upload_advance(&work.advance)?;
+        self.upload(SlotId::Depth, &Params { n_grid: 1, ..self.base }, work.depth_t_s, &[grid_pose(&work.depth_pose, 0.0)])?;
+        let mut kernels = vec![(Kernel::Advance, SlotId::Plane, true), (Kernel::Depth, SlotId::Depth, true)];
+        if let Some((readout, trajectory)) = work.sharp {
+            self.upload_sharp(readout, trajectory)?;
+            kernels.push((Kernel::Sharp, SlotId::Sharp, true));
+        }
+        self.submit(&kernels);
+        self.time_s = work.advance.t_end_s;
+        self.pending = Some(work.sharp.is_some());
+        Ok(())
+    }
+
+    /// Waits for the submitted frame and returns its results.
+    pub fn collect_frame(&mut self) -> Result<FrameReadback> {
+        let sharp = self.pending.take().ok_or(SimError::OutOfOrder("no submitted frame to collect"))?;
+        let ids: &[SlotId] = if sharp { &[SlotId::Plane, SlotId::Depth, SlotId::Sharp] } else { &[SlotId::Plane, SlotId::Depth] };
+        let mut records = self.read(ids)?.into_iter();
+        let (plane, depth) = (records.next().unwrap_or_default(), records.next().unwrap_or_default());
+        let signal = plane
+            .iter()
+            .map(|r| {
+                self.samples_taken += u64::from(r[1]) + u64::from(r[2]);
+                self.edge_probes += u64::from(r[2]);
+                f64::from(f32::from_bits(r[0]))
+            })
+            .collect();
+        let (depth_m, cos_incidence) = depth.iter().map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip();
+        let sharp = records.next().map(|r| r.iter().map(|r| f32::from_bits(r[0])).collect());
+        Ok(FrameReadback { signal, depth_m, cos_incidence, sharp })
+    }
+
+    /// The advance's parameters, grid and steps.
+    fn upload_advance(&self, plan: &IntervalPlan) -> Result<()> {
         let base = plan.t_first_s;
         let rel = |t: f64| (t - base) as f32;
         let (shutter_start, shutter_end, shutter_l0, shutter_l1) = match plan.shutter {
@@ -382,30 +517,13 @@ impl GpuCamera {
             ..self.base
         };
         let grid: Vec<GridPose> = plan.grid_times_s.iter().zip(plan.grid_poses).map(|(&t, p)| grid_pose(p, t - base)).collect();
-        self.upload(&params, base, &grid)?;
-        self.ctx.queue.write_buffer(&self.buffers.steps, 0, bytemuck::cast_slice(plan.steps));
-        let records = self.run(Kernel::Advance, true)?;
-        self.time_s = plan.t_end_s;
-        let signal = records
-            .iter()
-            .map(|r| {
-                self.samples_taken += u64::from(r[1]) + u64::from(r[2]);
-                self.edge_probes += u64::from(r[2]);
-                f64::from(f32::from_bits(r[0]))
-            })
-            .collect();
-        Ok(signal)
+        self.upload(SlotId::Plane, &params, base, &grid)?;
+        self.ctx.queue.write_buffer(&self.steps, 0, bytemuck::cast_slice(plan.steps));
+        Ok(())
     }
 
-    /// Exact z depth and incidence cosine at the pixel centres from `pose` at `t_s`.
-    pub fn depth(&self, pose: &Pose, t_s: f64) -> Result<(Vec<f32>, Vec<f32>)> {
-        self.upload(&Params { n_grid: 1, ..self.base }, t_s, &[grid_pose(pose, 0.0)])?;
-        let records = self.run(Kernel::Depth, true)?;
-        Ok(records.iter().map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip())
-    }
-
-    /// Sharp radiance with every row (or pixel) at its own readout time and pose.
-    pub fn sharp(&self, readout: &Readout, trajectory: &Trajectory) -> Result<Vec<f32>> {
+    /// The sharp render's poses: every row (or pixel) at its own readout time.
+    fn upload_sharp(&self, readout: &Readout, trajectory: &Trajectory) -> Result<()> {
         let (w, h) = (self.base.width as usize, self.base.height as usize);
         let base = readout.first_row_s;
         let per_pixel = readout.pixel_time_s != 0.0;
@@ -415,9 +533,8 @@ impl GpuCamera {
             (0..h).map(|r| readout.time_s(0, r)).collect()
         };
         let grid: Vec<GridPose> = times.iter().map(|&t| grid_pose(&trajectory.pose(t), t - base)).collect();
-        self.upload(&Params { n_grid: grid.len() as u32, pose_per_pixel: u32::from(per_pixel), ..self.base }, base, &grid)?;
-        let records = self.run(Kernel::Sharp, true)?;
-        Ok(records.iter().map(|r| f32::from_bits(r[0])).collect())
+        let params = Params { n_grid: grid.len() as u32, pose_per_pixel: u32::from(per_pixel), ..self.base };
+        self.upload(SlotId::Sharp, &params, base, &grid)
     }
 }
 
