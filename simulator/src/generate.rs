@@ -328,9 +328,9 @@ fn camera_loop(
     let (w, h) = (camera.rig.camera.width, camera.rig.camera.height);
     let dropped = crate::dropouts::dropped_frames(n_frames, scenario.camera.drop_fraction, scenario.seed);
     let (mut frames, mut depth_frames, mut gt_poses) = (Vec::with_capacity(n_frames), Vec::new(), Vec::with_capacity(n_frames));
-    // Submit, collect, submit the next, then write: on the GPU backend the device renders frame
-    // k + 1 while this thread writes frame k (on the CPU backend `submit` only steps the
-    // shutter controller and `collect` does the work, in the same order as before).
+    // Submit 0; then submit k + 1, collect k, write k: on the GPU backend the device renders
+    // frame k + 1 while this thread finishes and writes frame k (on the CPU backend `submit`
+    // only steps the shutter controller and `collect` does the work; the outputs are the same).
     let want_sharp = scenario.output.ground_truth_images;
     if n_frames > 0 {
         camera.submit(0, want_sharp)?;
@@ -341,10 +341,10 @@ fn camera_loop(
         // are not written. The depth sensor is a device of its own and still delivers.
         let delivered = !is_dropped;
         let started = std::time::Instant::now();
-        let collected = camera.collect()?;
         if k + 1 < n_frames {
             camera.submit(k + 1, want_sharp)?;
         }
+        let collected = camera.collect()?;
         let submitted = std::time::Instant::now();
         let CollectedFrame { frame, t_mid_s: t_mid, mid_pose, exact_z, cos_incidence, sharp } = collected;
         let stamp_ns = seconds_to_ns(t_mid - timeshift_s);

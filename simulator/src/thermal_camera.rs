@@ -5,12 +5,12 @@
 
 use crate::adc::Adc;
 use crate::camera::{PinholeRadtan, RayTable};
-use crate::error::Result;
+use crate::error::{Result, SimError};
 use crate::fpn::FixedPatternNoise;
-use crate::gpu::{FrameWork, GpuCamera, IntervalPlan, ShutterSpan};
+use crate::gpu::{GpuCamera, IntervalPlan, ShutterSpan};
 use crate::microbolometer::{step_time, FocalPlane, Incident, IncidentSource, Sampling};
 use crate::noise::{PixelDefect, TemporalNoise};
-use crate::nuc::{NucController, SensorTemperature};
+use crate::nuc::{NucController, NucEvent, SensorTemperature};
 use crate::radiometry::BandRadiance;
 use crate::render::{RenderBackend, Renderer};
 use crate::rolling_shutter::Readout;
@@ -189,7 +189,10 @@ pub struct ThermalCamera<'a> {
     pub depth_s: f64,
     /// Wall time of the CPU backend's sharp render, s.
     pub sharp_s: f64,
-    pending: Option<PendingFrame>,
+    /// Submitted frames not yet collected, oldest first (at most two).
+    pending: std::collections::VecDeque<PendingFrame>,
+    /// The exact depth of the oldest pending frame, once rendered or read back.
+    depth_read: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 /// A frame between [`ThermalCamera::submit`] and [`ThermalCamera::collect`].
@@ -201,6 +204,10 @@ struct PendingFrame {
     t_mid_s: f64,
     mid_pose: Pose,
     sharp: bool,
+    /// The shutter correction in force at the frame's start.
+    event: NucEvent,
+    /// The focal plane's drift since that correction at mid-readout, K.
+    drift_k: f64,
 }
 
 /// One interval's temporal sampling.
@@ -285,7 +292,8 @@ impl<'a> ThermalCamera<'a> {
             integrate_s: 0.0,
             depth_s: 0.0,
             sharp_s: 0.0,
-            pending: None,
+            pending: std::collections::VecDeque::new(),
+            depth_read: None,
         })
     }
 
@@ -329,14 +337,21 @@ impl<'a> ThermalCamera<'a> {
         }
     }
 
-    /// Starts frame `k` (readout starting at k / rate): the shutter controller steps to it and,
-    /// on the GPU backend, the frame's whole render — the focal plane over the interval, the
-    /// exact depth at mid-readout and, with `sharp`, the ground-truth sharp render — is queued
-    /// on the device. [`ThermalCamera::collect`] finishes it; frames go submit, collect,
-    /// submit, …, so the caller can write frame k while the device renders frame k + 1.
+    /// Starts frame `k` (readout starting at k / rate): the shutter controller steps to it and
+    /// the frame's shutter and FPN state are kept for [`ThermalCamera::collect`]. On the GPU
+    /// backend the previous frame's depth is read (the plan needs it) and the frame's whole
+    /// render — depth at mid-readout first, then the focal plane over the interval and, with
+    /// `sharp`, the ground-truth sharp render — is queued on the device. Frames go submit 0;
+    /// then for each k: submit k + 1, collect k, write k; so the device renders frame k + 1
+    /// while the caller finishes and writes frame k (on the CPU backend `collect` does all the
+    /// work, and the outputs are those of a frame-by-frame loop).
     pub fn submit(&mut self, k: usize, sharp: bool) -> Result<()> {
-        if self.pending.is_some() {
-            return Err(crate::error::SimError::OutOfOrder("a frame was submitted before the previous one was collected"));
+        if self.pending.len() >= 2 {
+            return Err(SimError::OutOfOrder("a third frame was submitted before the first was collected"));
+        }
+        if let Some(previous) = self.pending.back() {
+            let depth_at = (previous.mid_pose, previous.t_mid_s);
+            self.read_gpu_depth(depth_at)?;
         }
         let (c, m) = (self.config, &self.config.microbolometer);
         let (w, h) = (self.rig.camera.width, self.rig.camera.height);
@@ -346,70 +361,104 @@ impl<'a> ThermalCamera<'a> {
         let readout = Readout { first_row_s: t_k, line_time_s: m.line_time_s, pixel_time_s: m.pixel_time_s };
         let t_mid_s = readout.mid_s(w, h);
         let mid_pose = self.rig.trajectory.pose(t_mid_s);
+        let event = self.nuc.current;
+        let drift_k = self.nuc.drift_k(t_mid_s, &self.sensor);
         if matches!(self.plane, Integrator::Gpu(_)) {
-            let submitting = std::time::Instant::now();
-            let plan = self.plan(&readout, t_next);
-            let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
-            let Integrator::Gpu(gpu) = &mut self.plane else { unreachable!("matched above") };
-            let plane_time_s = plan.times[0];
-            let overlaps = event.start_s < t_next && event.end_s > plane_time_s;
-            let shutter = overlaps.then(|| ShutterSpan {
-                start_s: event.start_s,
-                end_s: event.end_s,
-                radiance_start: band.radiance(sensor.at(plane_time_s)),
-                radiance_end: band.radiance(sensor.at(t_next)),
-            });
-            let advance = IntervalPlan {
-                t_first_s: t_k,
-                t_end_s: t_next,
-                steps: &plan.steps,
-                fine_steps: plan.global as u32,
-                readout: &readout,
-                grid_times_s: &plan.times,
-                grid_poses: &plan.poses,
-                shutter,
-            };
-            let work =
-                FrameWork { advance, depth_pose: mid_pose, depth_t_s: t_mid_s, sharp: sharp.then_some((&readout, self.rig.trajectory)) };
-            gpu.submit_frame(&work)?;
-            self.render_index += plan.global as u64 + u64::from(sharp);
-            self.renders += plan.global;
-            self.integrate_s += submitting.elapsed().as_secs_f64();
+            self.submit_to_gpu(&readout, t_next, event, (mid_pose, t_mid_s), sharp)?;
         }
-        self.pending = Some(PendingFrame { k, frozen, readout, t_next, t_mid_s, mid_pose, sharp });
+        self.pending.push_back(PendingFrame { k, frozen, readout, t_next, t_mid_s, mid_pose, sharp, event, drift_k });
         Ok(())
     }
 
-    /// Finishes the submitted frame: its signal (rendered now on the CPU backend, read back on
-    /// the GPU), FPN, noise and counts, the exact depth (which also sets the next frame's
-    /// sampling plan) and the sharp render.
+    /// Plans the interval and queues its depth, advance and sharp render on the device.
+    fn submit_to_gpu(&mut self, readout: &Readout, t_next: f64, event: NucEvent, depth_at: (Pose, f64), sharp: bool) -> Result<()> {
+        let plan = self.plan(readout, t_next);
+        let submitting = std::time::Instant::now();
+        let (sensor, band, trajectory) = (&self.sensor, self.band, self.rig.trajectory);
+        let Integrator::Gpu(gpu) = &mut self.plane else { return Ok(()) };
+        let plane_time_s = plan.times[0];
+        let overlaps = event.start_s < t_next && event.end_s > plane_time_s;
+        let shutter = overlaps.then(|| ShutterSpan {
+            start_s: event.start_s,
+            end_s: event.end_s,
+            radiance_start: band.radiance(sensor.at(plane_time_s)),
+            radiance_end: band.radiance(sensor.at(t_next)),
+        });
+        let advance = IntervalPlan {
+            t_first_s: readout.first_row_s,
+            t_end_s: t_next,
+            steps: &plan.steps,
+            fine_steps: plan.global as u32,
+            readout,
+            grid_times_s: &plan.times,
+            grid_poses: &plan.poses,
+            shutter,
+        };
+        gpu.submit_depth(&depth_at.0, depth_at.1)?;
+        gpu.submit_plane(&advance, sharp.then_some((readout, trajectory)))?;
+        self.render_index += plan.global as u64 + u64::from(sharp);
+        self.renders += plan.global;
+        self.integrate_s += submitting.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// On the GPU backend, reads the queued depth render of the frame at `depth_at` (pose,
+    /// time), if one is queued.
+    fn read_gpu_depth(&mut self, depth_at: (Pose, f64)) -> Result<()> {
+        if let Integrator::Gpu(gpu) = &mut self.plane {
+            if gpu.depth_pending() {
+                let (z, cos) = gpu.read_depth()?;
+                self.note_depth(z, cos, depth_at);
+            }
+        }
+        Ok(())
+    }
+
+    /// Keeps a frame's exact depth (taken from `depth_at` = (pose, time)) for the next frame's
+    /// sampling plan and depth bound, and for its collection.
+    fn note_depth(&mut self, z: Vec<f32>, cos: Vec<f32>, depth_at: (Pose, f64)) {
+        self.primary_rays += z.len() as u64;
+        self.min_depth_m = f64::from(z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
+        self.last_depth = Some(DepthSnapshot { time_s: depth_at.1, world_from_camera: depth_at.0, depth_m: z.clone() });
+        self.depth_read = Some((z, cos));
+    }
+
+    /// Finishes the oldest submitted frame: its signal (rendered now on the CPU backend, read
+    /// back on the GPU), FPN, noise and counts, the exact depth (which also sets the next
+    /// frame's sampling plan) and the sharp render.
     pub fn collect(&mut self) -> Result<CollectedFrame> {
-        let p = self.pending.take().ok_or(crate::error::SimError::OutOfOrder("no submitted frame to collect"))?;
-        let (signal, exact_z, cos_incidence, sharp) = if let Integrator::Gpu(gpu) = &mut self.plane {
+        let p = self.pending.pop_front().ok_or(SimError::OutOfOrder("no submitted frame to collect"))?;
+        if self.depth_read.is_none() {
+            // The last frame: no later submission has read its depth yet.
+            self.read_gpu_depth((p.mid_pose, p.t_mid_s))?;
+        }
+        let (signal, sharp) = if let Integrator::Gpu(gpu) = &mut self.plane {
             let waiting = std::time::Instant::now();
             let samples_before = gpu.samples_taken();
-            let r = gpu.collect_frame()?;
+            let (signal, sharp) = gpu.collect_plane()?;
             self.primary_rays += gpu.samples_taken() - samples_before;
             self.integrate_s += waiting.elapsed().as_secs_f64();
-            (r.signal, r.depth_m, r.cos_incidence, r.sharp)
+            (signal, sharp)
         } else {
-            let signal = self.integrate_on_cpu(&p.readout, p.t_next);
+            let signal = self.integrate_on_cpu(&p.readout, p.t_next, p.event);
             let depth_started = std::time::Instant::now();
             let (z, cos) = self.rig.render_depth(&p.mid_pose, p.t_mid_s);
+            self.note_depth(z, cos, (p.mid_pose, p.t_mid_s));
             let sharp_started = std::time::Instant::now();
             self.depth_s += (sharp_started - depth_started).as_secs_f64();
             let sharp = p.sharp.then(|| self.rig.render_rolling(&p.readout, self.render_index));
             self.render_index += u64::from(p.sharp);
             self.sharp_s += sharp_started.elapsed().as_secs_f64();
-            (signal, z, cos, sharp)
+            (signal, sharp)
         };
-        self.primary_rays += exact_z.len() as u64 + if sharp.is_some() { self.rig.rays.samples.len() as u64 } else { 0 };
-        self.min_depth_m = f64::from(exact_z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
-        self.last_depth = Some(DepthSnapshot { time_s: p.t_mid_s, world_from_camera: p.mid_pose, depth_m: exact_z.clone() });
-        let offsets = self.fpn.offsets(self.nuc.drift_k(p.t_mid_s, &self.sensor), self.nuc.current.index);
+        let (exact_z, cos_incidence) = self.depth_read.take().ok_or(SimError::OutOfOrder("a frame's depth was not rendered"))?;
+        if sharp.is_some() {
+            self.primary_rays += self.rig.rays.samples.len() as u64;
+        }
+        let offsets = self.fpn.offsets(p.drift_k, p.event.index);
         let counts = match (&self.last_counts, p.frozen) {
             (Some(last), true) => last.clone(),
-            _ => self.quantise(p.k, &signal, &offsets),
+            _ => self.quantise(p.k, &signal, &offsets, p.event.sensor_k),
         };
         self.last_counts = Some(counts.clone());
         let frame = ThermalFrame { readout: p.readout, frozen: p.frozen, signal, offsets, counts };
@@ -454,11 +503,11 @@ impl<'a> ThermalCamera<'a> {
     }
 
     /// Runs the CPU focal plane over [readout start, t_next) and returns each pixel's signal.
-    fn integrate_on_cpu(&mut self, readout: &Readout, t_next: f64) -> Vec<f64> {
+    fn integrate_on_cpu(&mut self, readout: &Readout, t_next: f64, event: NucEvent) -> Vec<f64> {
         let plan = self.plan(readout, t_next);
         let integrating = std::time::Instant::now();
         let t_k = readout.first_row_s;
-        let (event, sensor, band) = (self.nuc.current, &self.sensor, self.band);
+        let (sensor, band) = (&self.sensor, self.band);
         let n = plan.global as u32;
         self.render_index += u64::from(n);
         self.renders += plan.global;
@@ -485,11 +534,11 @@ impl<'a> ThermalCamera<'a> {
     /// Gain, FPN, temporal noise, defects and quantisation. The residual gain g acts on the
     /// signal's departure from the radiance of the shutter at the correction in force (see
     /// [`crate::fpn`]): counts = G·(L + (g − 1)·(L − L_shutter)) + O + offsets.
-    fn quantise(&self, k: usize, signal: &[f64], offsets: &[f64]) -> Vec<u16> {
+    fn quantise(&self, k: usize, signal: &[f64], offsets: &[f64], shutter_sensor_k: f64) -> Vec<u16> {
         let n_pixels = signal.len();
         let w = self.rig.camera.width;
         let (adc, noise, fpn) = (&self.adc, &self.noise, &self.fpn);
-        let shutter_radiance = self.band.radiance(self.nuc.current.sensor_k);
+        let shutter_radiance = self.band.radiance(shutter_sensor_k);
         let noise_counts_per_k = adc.gain * adc.radiance_per_k_300;
         (0..n_pixels)
             .into_par_iter()

@@ -131,32 +131,6 @@ pub struct IntervalPlan<'a> {
     pub shutter: Option<ShutterSpan>,
 }
 
-/// The results of one frame's submission ([`GpuCamera::submit_frame`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct FrameReadback {
-    /// Each pixel's signal (NaN where its readout time is not in the interval).
-    pub signal: Vec<f64>,
-    /// Exact z depth at the pixel centres (∞ where the ray misses).
-    pub depth_m: Vec<f32>,
-    /// Incidence cosine at the pixel centres.
-    pub cos_incidence: Vec<f32>,
-    /// Sharp rolling-shutter radiance, where asked for.
-    pub sharp: Option<Vec<f32>>,
-}
-
-/// One frame's work on the device: the interval's advance, the exact depth from `depth_pose`
-/// at `depth_t_s`, and optionally the sharp render of `sharp`'s readout.
-pub struct FrameWork<'a> {
-    /// The focal plane's interval.
-    pub advance: IntervalPlan<'a>,
-    /// Pose of the depth render.
-    pub depth_pose: Pose,
-    /// Time of the depth render, s.
-    pub depth_t_s: f64,
-    /// The sharp render's readout and trajectory, where the ground truth is written.
-    pub sharp: Option<(&'a Readout, &'a Trajectory)>,
-}
-
 /// A dispatch's own inputs and output: every kernel of a frame has its slot, so that one
 /// submission holds the advance, the depth and the sharp render (`queue.write_buffer` lands
 /// before the whole submission, so dispatches in it cannot share a parameter block).
@@ -174,7 +148,8 @@ struct Slot {
     grid: wgpu::Buffer,
     grid_capacity: usize,
     out: wgpu::Buffer,
-    readback: wgpu::Buffer,
+    /// Two, by frame parity: frame k + 1's copy may run before frame k is mapped.
+    readback: [wgpu::Buffer; 2],
     bind: wgpu::BindGroup,
 }
 
@@ -202,11 +177,13 @@ impl Slot {
         let objects = filled(ctx, "objects", objects);
         let grid = storage(ctx, "grid", grid_capacity * std::mem::size_of::<GridPose>());
         let out = storage(ctx, "out", out_bytes);
-        let readback = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: (out_bytes as u64).max(16).next_multiple_of(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
+        let readback = [0, 1].map(|_| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: (out_bytes as u64).max(16).next_multiple_of(16),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
         });
         let all = [
             &params,
@@ -241,8 +218,19 @@ pub struct GpuCamera {
     time_s: f64,
     samples_taken: u64,
     edge_probes: u64,
-    /// A submitted frame not yet collected: whether it renders the sharp image.
-    pending: Option<bool>,
+    /// Submitted focal-plane work not yet collected, oldest first (at most two frames).
+    pending: std::collections::VecDeque<PendingPlane>,
+    /// A submitted depth render not yet read.
+    pending_depth: Option<wgpu::SubmissionIndex>,
+    /// Parity of the next plane submission's readback buffers.
+    parity: usize,
+}
+
+/// A frame's advance (and sharp render) on the device.
+struct PendingPlane {
+    submission: wgpu::SubmissionIndex,
+    parity: usize,
+    sharp: bool,
 }
 
 fn storage(ctx: &Context, label: &str, bytes: usize) -> wgpu::Buffer {
@@ -352,7 +340,9 @@ impl GpuCamera {
             time_s: 0.0,
             samples_taken: 0,
             edge_probes: 0,
-            pending: None,
+            pending: std::collections::VecDeque::new(),
+            pending_depth: None,
+            parity: 0,
         })
     }
 
@@ -394,8 +384,8 @@ impl GpuCamera {
     }
 
     /// Submits `kernels`, in order, each over every pixel with its slot's inputs; those marked
-    /// `true` copy their `out` records to the slot's readback buffer.
-    fn submit(&self, kernels: &[(Kernel, SlotId, bool)]) {
+    /// `true` copy their `out` records to the slot's readback buffer of `parity`.
+    fn submit(&self, kernels: &[(Kernel, SlotId, bool)], parity: usize) -> wgpu::SubmissionIndex {
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("simulator frame") });
         let bytes = (self.n_pixels * 16) as u64;
         for &(kernel, id, read) in kernels {
@@ -411,23 +401,27 @@ impl GpuCamera {
                 pass.dispatch_workgroups(x as u32, groups.div_ceil(x) as u32, 1);
             }
             if read {
-                enc.copy_buffer_to_buffer(&slot.out, 0, &slot.readback, 0, bytes);
+                enc.copy_buffer_to_buffer(&slot.out, 0, &slot.readback[parity], 0, bytes);
             }
         }
-        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.queue.submit([enc.finish()])
     }
 
-    /// Waits for the device and returns the `out` records (4 words per pixel) of `ids`.
-    fn read(&self, ids: &[SlotId]) -> Result<Vec<Vec<[u32; 4]>>> {
+    /// Waits for `submission` and returns the `out` records (4 words per pixel) of `ids`'
+    /// readback buffers of `parity`.
+    fn read(&self, submission: wgpu::SubmissionIndex, ids: &[SlotId], parity: usize) -> Result<Vec<Vec<[u32; 4]>>> {
         let bytes = (self.n_pixels * 16) as u64;
         let (tx, rx) = std::sync::mpsc::channel();
         for &id in ids {
             let tx = tx.clone();
-            self.slots[id as usize].readback.map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
+            self.slots[id as usize].readback[parity].map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
                 let _ = tx.send(r);
             });
         }
-        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| SimError::Gpu(format!("waiting for the device: {e}")))?;
+        self.ctx
+            .device
+            .poll(wgpu::PollType::Wait { submission_index: Some(submission), timeout: None })
+            .map_err(|e| SimError::Gpu(format!("waiting for the device: {e}")))?;
         for _ in ids {
             rx.recv()
                 .map_err(|_| SimError::Gpu("the readback was never mapped".into()))?
@@ -435,7 +429,7 @@ impl GpuCamera {
         }
         ids.iter()
             .map(|&id| {
-                let readback = &self.slots[id as usize].readback;
+                let readback = &self.slots[id as usize].readback[parity];
                 let records = {
                     let view = readback.get_mapped_range(0..bytes).map_err(|e| SimError::Gpu(format!("reading back: {e}")))?;
                     bytemuck::pod_collect_to_vec::<u8, [u32; 4]>(&view)
@@ -450,37 +444,64 @@ impl GpuCamera {
     /// filter at their mean; the focal plane's time becomes `t_s`.
     pub fn steady(&mut self, pose: &Pose, t_s: f64) -> Result<()> {
         self.upload(SlotId::Plane, &Params { n_grid: 1, ..self.base }, t_s, &[grid_pose(pose, 0.0)])?;
-        self.submit(&[(Kernel::Steady, SlotId::Plane, false)]);
+        self.submit(&[(Kernel::Steady, SlotId::Plane, false)], 0);
         self.time_s = t_s;
         Ok(())
     }
 
-    /// Queues one frame — the focal plane over the interval, the exact depth and, where asked,
-    /// the sharp render — in one submission, and returns without waiting: the CPU can work on
-    /// the previous frame's outputs meanwhile. [`GpuCamera::collect_frame`] reads it back.
-    pub fn submit_frame(&mut self, work: &FrameWork) -> Result<()> {
-        if self.pending.is_some() {
-            return Err(SimError::OutOfOrder("a frame was submitted before the previous one was collected"));
+    /// Queues the exact depth from `pose` at `t_s` and returns without waiting; read it with
+    /// [`GpuCamera::read_depth`] before the next depth is queued. Queued ahead of its frame's
+    /// advance, it is read while the device still integrates, so the next frame's sampling plan
+    /// (which needs it) overlaps the integration.
+    pub fn submit_depth(&mut self, pose: &Pose, t_s: f64) -> Result<()> {
+        if self.pending_depth.is_some() {
+            return Err(SimError::OutOfOrder("a depth render was queued before the previous one was read"));
         }
-        self.upload_advance(&work.advance)?;
-        self.upload(SlotId::Depth, &Params { n_grid: 1, ..self.base }, work.depth_t_s, &[grid_pose(&work.depth_pose, 0.0)])?;
-        let mut kernels = vec![(Kernel::Advance, SlotId::Plane, true), (Kernel::Depth, SlotId::Depth, true)];
-        if let Some((readout, trajectory)) = work.sharp {
-            self.upload_sharp(readout, trajectory)?;
-            kernels.push((Kernel::Sharp, SlotId::Sharp, true));
-        }
-        self.submit(&kernels);
-        self.time_s = work.advance.t_end_s;
-        self.pending = Some(work.sharp.is_some());
+        self.upload(SlotId::Depth, &Params { n_grid: 1, ..self.base }, t_s, &[grid_pose(pose, 0.0)])?;
+        self.pending_depth = Some(self.submit(&[(Kernel::Depth, SlotId::Depth, true)], 0));
         Ok(())
     }
 
-    /// Waits for the submitted frame and returns its results.
-    pub fn collect_frame(&mut self) -> Result<FrameReadback> {
-        let sharp = self.pending.take().ok_or(SimError::OutOfOrder("no submitted frame to collect"))?;
-        let ids: &[SlotId] = if sharp { &[SlotId::Plane, SlotId::Depth, SlotId::Sharp] } else { &[SlotId::Plane, SlotId::Depth] };
-        let mut records = self.read(ids)?.into_iter();
-        let (plane, depth) = (records.next().unwrap_or_default(), records.next().unwrap_or_default());
+    /// Waits for the queued depth render: z depth (∞ where the ray misses) and incidence cosine
+    /// at the pixel centres.
+    pub fn read_depth(&mut self) -> Result<(Vec<f32>, Vec<f32>)> {
+        let submission = self.pending_depth.take().ok_or(SimError::OutOfOrder("no queued depth render to read"))?;
+        let records = self.read(submission, &[SlotId::Depth], 0)?.into_iter().next().unwrap_or_default();
+        Ok(records.iter().map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip())
+    }
+
+    /// Whether a depth render is queued and not yet read.
+    pub fn depth_pending(&self) -> bool {
+        self.pending_depth.is_some()
+    }
+
+    /// Queues the focal plane over one interval and, with `sharp`, the sharp render of that
+    /// readout, and returns without waiting (at most two frames in flight);
+    /// [`GpuCamera::collect_plane`] reads them back in order.
+    pub fn submit_plane(&mut self, advance: &IntervalPlan, sharp: Option<(&Readout, &Trajectory)>) -> Result<()> {
+        if self.pending.len() >= 2 {
+            return Err(SimError::OutOfOrder("a third frame was queued before the first was collected"));
+        }
+        self.upload_advance(advance)?;
+        let mut kernels = vec![(Kernel::Advance, SlotId::Plane, true)];
+        if let Some((readout, trajectory)) = sharp {
+            self.upload_sharp(readout, trajectory)?;
+            kernels.push((Kernel::Sharp, SlotId::Sharp, true));
+        }
+        let submission = self.submit(&kernels, self.parity);
+        self.pending.push_back(PendingPlane { submission, parity: self.parity, sharp: sharp.is_some() });
+        self.parity ^= 1;
+        self.time_s = advance.t_end_s;
+        Ok(())
+    }
+
+    /// Waits for the oldest queued frame and returns each pixel's signal (NaN where its readout
+    /// time is not in the interval) and the sharp render, where queued.
+    pub fn collect_plane(&mut self) -> Result<(Vec<f64>, Option<Vec<f32>>)> {
+        let p = self.pending.pop_front().ok_or(SimError::OutOfOrder("no queued frame to collect"))?;
+        let ids: &[SlotId] = if p.sharp { &[SlotId::Plane, SlotId::Sharp] } else { &[SlotId::Plane] };
+        let mut records = self.read(p.submission, ids, p.parity)?.into_iter();
+        let plane = records.next().unwrap_or_default();
         let signal = plane
             .iter()
             .map(|r| {
@@ -489,9 +510,8 @@ impl GpuCamera {
                 f64::from(f32::from_bits(r[0]))
             })
             .collect();
-        let (depth_m, cos_incidence) = depth.iter().map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip();
         let sharp = records.next().map(|r| r.iter().map(|r| f32::from_bits(r[0])).collect());
-        Ok(FrameReadback { signal, depth_m, cos_incidence, sharp })
+        Ok((signal, sharp))
     }
 
     /// The advance's parameters, grid and steps.
