@@ -86,6 +86,10 @@ pub struct StageTimes {
     pub sharp_s: f64,
     /// Everything else: image encoding and writing, the depth sensor model, the bag.
     pub outputs_s: f64,
+    /// Device time of the GPU backend's focal-plane and sharp kernels (timestamps at their
+    /// passes; 0 on the CPU backend or without timestamps). With frames in flight it overlaps
+    /// the stages above.
+    pub gpu_kernels_s: f64,
 }
 
 impl std::ops::AddAssign for StageTimes {
@@ -96,6 +100,7 @@ impl std::ops::AddAssign for StageTimes {
         self.depth_s += other.depth_s;
         self.sharp_s += other.sharp_s;
         self.outputs_s += other.outputs_s;
+        self.gpu_kernels_s += other.gpu_kernels_s;
     }
 }
 
@@ -213,6 +218,7 @@ pub fn generate(loaded: &LoadedScenario, options: &GenerateOptions, progress: Pr
             (times.plan_s, times.integrate_s, times.depth_s, times.sharp_s) =
                 (camera.plan_s, camera.integrate_s, camera.depth_s, camera.sharp_s);
             times.camera_s -= camera.depth_s + camera.sharp_s;
+            times.gpu_kernels_s = camera.gpu_kernel_s().unwrap_or(0.0);
             Some(written.calibration)
         }
         None => None,

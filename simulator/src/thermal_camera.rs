@@ -523,6 +523,15 @@ impl<'a> ThermalCamera<'a> {
         signal
     }
 
+    /// Device time of the GPU backend's advances and sharp renders so far, s, from timestamps
+    /// (None: the CPU backend, or a device without timestamps).
+    pub fn gpu_kernel_s(&self) -> Option<f64> {
+        match &self.plane {
+            Integrator::Cpu(_) => None,
+            Integrator::Gpu(camera) => camera.kernel_s(),
+        }
+    }
+
     /// Rays spent locating edge crossings so far (included in `primary_rays`).
     pub fn edge_probes(&self) -> u64 {
         match &self.plane {

@@ -46,7 +46,7 @@ impl BenchArgs {
             println!("wgpu adapter: {}", isotherm_sim::gpu::probe()?);
         }
         println!(
-            "| resolution | backend | threads | plan | frames/s (median of {}) | Mrays/s (mean) | runs (s) | speed-up | ms/frame: camera (plan, integrate), depth, outputs |\n|---|---|---|---|---|---|---|---|---|",
+            "| resolution | backend | threads | plan | frames/s (median of {}) | Mrays/s (mean) | runs (s) | speed-up | ms/frame: camera (plan, integrate), depth, outputs | GPU kernels ms/frame |\n|---|---|---|---|---|---|---|---|---|---|",
             self.runs
         );
         let global = self.vs_global.map(|m| isotherm::bench::SamplingOverride {
@@ -93,7 +93,7 @@ impl BenchArgs {
                     };
                     let per_frame_ms = |s: f64| 1e3 * s / (r.runs_s.len() * self.frames) as f64;
                     println!(
-                        "| {width}x{height} | {backend} | {} | {plan} | {:.2} | {:.2} | {} | {:.2} | {:.1} ({:.1}, {:.1}), {:.1}, {:.1} |",
+                        "| {width}x{height} | {backend} | {} | {plan} | {:.2} | {:.2} | {} | {:.2} | {:.1} ({:.1}, {:.1}), {:.1}, {:.1} | {} |",
                         config.threads,
                         fps(r),
                         r.rays_per_s / r.runs_s.len() as f64 / 1e6,
@@ -104,6 +104,7 @@ impl BenchArgs {
                         per_frame_ms(r.stages.integrate_s),
                         per_frame_ms(r.stages.depth_s),
                         per_frame_ms(r.stages.outputs_s),
+                        if r.stages.gpu_kernels_s > 0.0 { format!("{:.1}", per_frame_ms(r.stages.gpu_kernels_s)) } else { "—".into() },
                     );
                 }
             }

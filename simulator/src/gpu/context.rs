@@ -43,6 +43,9 @@ pub(crate) struct Context {
     pub(crate) queue: wgpu::Queue,
     pub(crate) adapter_name: String,
     pub(crate) layout: wgpu::BindGroupLayout,
+    /// Whether the device writes timestamps at compute-pass boundaries (the kernels' own time
+    /// in `isotherm bench`; diagnostics only).
+    pub(crate) timestamps: bool,
     pipelines: Vec<wgpu::ComputePipeline>,
 }
 
@@ -103,9 +106,11 @@ impl Context {
                 BINDINGS - 1
             )));
         }
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let required_features = if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("isotherm simulator"),
-            required_features: wgpu::Features::empty(),
+            required_features,
             required_limits: limits,
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -141,7 +146,7 @@ impl Context {
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(gpu_error(format!("the simulator's shaders do not compile on {:?}: {e}", info.name)));
         }
-        Ok(Self { device, queue, adapter_name: format!("{} ({:?})", info.name, info.device_type), layout, pipelines })
+        Ok(Self { device, queue, adapter_name: format!("{} ({:?})", info.name, info.device_type), layout, timestamps, pipelines })
     }
 
     /// The pipeline of kernel `k`.

@@ -206,6 +206,44 @@ impl Slot {
     }
 }
 
+/// Timestamps around the passes of the plane submissions (where the device has them): per
+/// parity p, queries 4p … 4p + 3 (advance begin, end; sharp begin, end), resolved at byte
+/// 256·p (the resolve alignment) and copied to a mappable buffer of that parity.
+struct Timer {
+    set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    read: [wgpu::Buffer; 2],
+    /// Nanoseconds per tick.
+    period_ns: f64,
+}
+
+const TIMER_BYTES: u64 = 32;
+
+impl Timer {
+    fn new(ctx: &Context) -> Option<Self> {
+        if !ctx.timestamps {
+            return None;
+        }
+        let set =
+            ctx.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("passes"), ty: wgpu::QueryType::Timestamp, count: 8 });
+        let resolve = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: 512,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let read = [0, 1].map(|_| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("timestamps readback"),
+                size: TIMER_BYTES,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        });
+        Some(Self { set, resolve, read, period_ns: f64::from(ctx.queue.get_timestamp_period()) })
+    }
+}
+
 /// The camera's rays, scene and focal plane on the device.
 pub struct GpuCamera {
     ctx: Arc<Context>,
@@ -224,6 +262,9 @@ pub struct GpuCamera {
     pending_depth: Option<wgpu::SubmissionIndex>,
     /// Parity of the next plane submission's readback buffers.
     parity: usize,
+    timer: Option<Timer>,
+    /// Device time of the collected advances and sharp renders, s (None: no timestamps).
+    kernel_s: Option<f64>,
 }
 
 /// A frame's advance (and sharp render) on the device.
@@ -330,7 +371,6 @@ impl GpuCamera {
         };
         let slots = [plane_grid, 1, sharp_grid].map(|grid| Slot::new(&ctx, &shared, &packed.objects, grid, n_pixels));
         Ok(Self {
-            ctx,
             steps,
             slots,
             base,
@@ -343,6 +383,9 @@ impl GpuCamera {
             pending: std::collections::VecDeque::new(),
             pending_depth: None,
             parity: 0,
+            kernel_s: ctx.timestamps.then_some(0.0),
+            timer: Timer::new(&ctx),
+            ctx,
         })
     }
 
@@ -385,13 +428,20 @@ impl GpuCamera {
 
     /// Submits `kernels`, in order, each over every pixel with its slot's inputs; those marked
     /// `true` copy their `out` records to the slot's readback buffer of `parity`.
-    fn submit(&self, kernels: &[(Kernel, SlotId, bool)], parity: usize) -> wgpu::SubmissionIndex {
+    fn submit(&self, kernels: &[(Kernel, SlotId, bool)], parity: usize, timed: bool) -> wgpu::SubmissionIndex {
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("simulator frame") });
         let bytes = (self.n_pixels * 16) as u64;
-        for &(kernel, id, read) in kernels {
+        let timer = self.timer.as_ref().filter(|_| timed);
+        let first_query = 4 * parity as u32;
+        for (i, &(kernel, id, read)) in kernels.iter().enumerate() {
             let slot = &self.slots[id as usize];
             {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(kernel.entry()), timestamp_writes: None });
+                let timestamp_writes = timer.map(|t| wgpu::ComputePassTimestampWrites {
+                    query_set: &t.set,
+                    beginning_of_pass_write_index: Some(first_query + 2 * i as u32),
+                    end_of_pass_write_index: Some(first_query + 2 * i as u32 + 1),
+                });
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(kernel.entry()), timestamp_writes });
                 pass.set_pipeline(self.ctx.pipeline(kernel));
                 pass.set_bind_group(0, &slot.bind, &[]);
                 // Rows of 64 workgroups: far below the 65535 per dimension, and every image of
@@ -404,17 +454,22 @@ impl GpuCamera {
                 enc.copy_buffer_to_buffer(&slot.out, 0, &slot.readback[parity], 0, bytes);
             }
         }
+        if let Some(t) = timer {
+            let queries = 2 * kernels.len().min(2) as u32;
+            let offset = 256 * parity as u64;
+            enc.resolve_query_set(&t.set, first_query..first_query + queries, &t.resolve, offset);
+            enc.copy_buffer_to_buffer(&t.resolve, offset, &t.read[parity], 0, TIMER_BYTES);
+        }
         self.ctx.queue.submit([enc.finish()])
     }
 
-    /// Waits for `submission` and returns the `out` records (4 words per pixel) of `ids`'
-    /// readback buffers of `parity`.
-    fn read(&self, submission: wgpu::SubmissionIndex, ids: &[SlotId], parity: usize) -> Result<Vec<Vec<[u32; 4]>>> {
-        let bytes = (self.n_pixels * 16) as u64;
+    /// Waits for `submission` and returns the contents of `buffers` (mappable, each read whole,
+    /// as 16-byte records).
+    fn read(&self, submission: wgpu::SubmissionIndex, buffers: &[&wgpu::Buffer]) -> Result<Vec<Vec<[u32; 4]>>> {
         let (tx, rx) = std::sync::mpsc::channel();
-        for &id in ids {
+        for buffer in buffers {
             let tx = tx.clone();
-            self.slots[id as usize].readback[parity].map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
+            buffer.map_async(wgpu::MapMode::Read, .., move |r| {
                 let _ = tx.send(r);
             });
         }
@@ -422,29 +477,34 @@ impl GpuCamera {
             .device
             .poll(wgpu::PollType::Wait { submission_index: Some(submission), timeout: None })
             .map_err(|e| SimError::Gpu(format!("waiting for the device: {e}")))?;
-        for _ in ids {
+        for _ in buffers {
             rx.recv()
                 .map_err(|_| SimError::Gpu("the readback was never mapped".into()))?
                 .map_err(|e| SimError::Gpu(format!("mapping the readback: {e}")))?;
         }
-        ids.iter()
-            .map(|&id| {
-                let readback = &self.slots[id as usize].readback[parity];
+        buffers
+            .iter()
+            .map(|buffer| {
                 let records = {
-                    let view = readback.get_mapped_range(0..bytes).map_err(|e| SimError::Gpu(format!("reading back: {e}")))?;
+                    let view = buffer.get_mapped_range(..).map_err(|e| SimError::Gpu(format!("reading back: {e}")))?;
                     bytemuck::pod_collect_to_vec::<u8, [u32; 4]>(&view)
                 };
-                readback.unmap();
+                buffer.unmap();
                 Ok(records)
             })
             .collect()
+    }
+
+    /// Slot `id`'s readback buffer of `parity`.
+    fn readback(&self, id: SlotId, parity: usize) -> &wgpu::Buffer {
+        &self.slots[id as usize].readback[parity]
     }
 
     /// Steady state on the view from `pose` at `t_s`: every sample's incident radiance, the
     /// filter at their mean; the focal plane's time becomes `t_s`.
     pub fn steady(&mut self, pose: &Pose, t_s: f64) -> Result<()> {
         self.upload(SlotId::Plane, &Params { n_grid: 1, ..self.base }, t_s, &[grid_pose(pose, 0.0)])?;
-        self.submit(&[(Kernel::Steady, SlotId::Plane, false)], 0);
+        self.submit(&[(Kernel::Steady, SlotId::Plane, false)], 0, false);
         self.time_s = t_s;
         Ok(())
     }
@@ -458,7 +518,7 @@ impl GpuCamera {
             return Err(SimError::OutOfOrder("a depth render was queued before the previous one was read"));
         }
         self.upload(SlotId::Depth, &Params { n_grid: 1, ..self.base }, t_s, &[grid_pose(pose, 0.0)])?;
-        self.pending_depth = Some(self.submit(&[(Kernel::Depth, SlotId::Depth, true)], 0));
+        self.pending_depth = Some(self.submit(&[(Kernel::Depth, SlotId::Depth, true)], 0, false));
         Ok(())
     }
 
@@ -466,8 +526,14 @@ impl GpuCamera {
     /// at the pixel centres.
     pub fn read_depth(&mut self) -> Result<(Vec<f32>, Vec<f32>)> {
         let submission = self.pending_depth.take().ok_or(SimError::OutOfOrder("no queued depth render to read"))?;
-        let records = self.read(submission, &[SlotId::Depth], 0)?.into_iter().next().unwrap_or_default();
+        let records = self.read(submission, &[self.readback(SlotId::Depth, 0)])?.concat();
         Ok(records.iter().map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip())
+    }
+
+    /// Device time of the advances and sharp renders collected so far, s, from timestamps at
+    /// their passes' boundaries (None: the device writes none).
+    pub fn kernel_s(&self) -> Option<f64> {
+        self.kernel_s
     }
 
     /// Whether a depth render is queued and not yet read.
@@ -488,7 +554,7 @@ impl GpuCamera {
             self.upload_sharp(readout, trajectory)?;
             kernels.push((Kernel::Sharp, SlotId::Sharp, true));
         }
-        let submission = self.submit(&kernels, self.parity);
+        let submission = self.submit(&kernels, self.parity, true);
         self.pending.push_back(PendingPlane { submission, parity: self.parity, sharp: sharp.is_some() });
         self.parity ^= 1;
         self.time_s = advance.t_end_s;
@@ -499,9 +565,21 @@ impl GpuCamera {
     /// time is not in the interval) and the sharp render, where queued.
     pub fn collect_plane(&mut self) -> Result<(Vec<f64>, Option<Vec<f32>>)> {
         let p = self.pending.pop_front().ok_or(SimError::OutOfOrder("no queued frame to collect"))?;
-        let ids: &[SlotId] = if p.sharp { &[SlotId::Plane, SlotId::Sharp] } else { &[SlotId::Plane] };
-        let mut records = self.read(p.submission, ids, p.parity)?.into_iter();
-        let plane = records.next().unwrap_or_default();
+        let mut buffers = vec![self.readback(SlotId::Plane, p.parity)];
+        if p.sharp {
+            buffers.push(self.readback(SlotId::Sharp, p.parity));
+        }
+        if let Some(t) = &self.timer {
+            buffers.push(&t.read[p.parity]);
+        }
+        let mut contents = self.read(p.submission, &buffers)?.into_iter();
+        let plane = contents.next().unwrap_or_default();
+        let sharp_records = if p.sharp { contents.next() } else { None };
+        if let (Some(t), Some(total), Some(stamps)) = (&self.timer, self.kernel_s.as_mut(), contents.next()) {
+            let ticks: Vec<u64> = bytemuck::pod_collect_to_vec(&stamps);
+            let passes = if p.sharp { 2 } else { 1 };
+            *total += (0..passes).map(|i| ticks[2 * i + 1].saturating_sub(ticks[2 * i]) as f64 * t.period_ns * 1e-9).sum::<f64>();
+        }
         let signal = plane
             .iter()
             .map(|r| {
@@ -510,7 +588,7 @@ impl GpuCamera {
                 f64::from(f32::from_bits(r[0]))
             })
             .collect();
-        let sharp = records.next().map(|r| r.iter().map(|r| f32::from_bits(r[0])).collect());
+        let sharp = sharp_records.map(|r| r.iter().map(|r| f32::from_bits(r[0])).collect());
         Ok((signal, sharp))
     }
 
