@@ -8,11 +8,18 @@
 // scheduling: runs are byte-identical.
 
 const EDGE_BISECTIONS: u32 = 8u;
-const WORKGROUP: u32 = 64u;
 
-// Pixels are dispatched in rows of workgroups (`GpuCamera::run`: 64 per row).
-fn pixel_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
-    return gid.x + gid.y * groups.x * WORKGROUP;
+// A workgroup is an 8 × 8 tile of pixels (`GpuCamera::submit` dispatches one per tile, x and
+// y): neighbouring rays traverse the same BVH nodes and neighbouring pixels have similar step
+// counts (the plan is dilated), so a tile diverges less than a row of 64. Pixels past the
+// image's right or bottom edge get an index ≥ n_pixels.
+fn pixel_index(tile: vec3<u32>, local: u32) -> u32 {
+    let col = tile.x * 8u + local % 8u;
+    let row = tile.y * 8u + local / 8u;
+    if col >= params.width || row >= params.height {
+        return params.n_pixels;
+    }
+    return row * params.width + col;
 }
 
 struct Incident { radiance: f32, surface: u32, }
@@ -128,8 +135,8 @@ fn step_time(j: u32, n: u32) -> f32 {
 
 // One pixel over [now, t_end): outputs = (signal bits or NaN where not read, samples, probes).
 @compute @workgroup_size(64)
-fn advance(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let pixel = pixel_index(gid, groups);
+fn advance(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index) local: u32) {
+    let pixel = pixel_index(tile, local);
     if pixel >= params.n_pixels {
         return;
     }
@@ -175,8 +182,8 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
 
 // Steady state on the view of grid[0]: every sample's incident radiance, the filter at their mean.
 @compute @workgroup_size(64)
-fn steady(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let pixel = pixel_index(gid, groups);
+fn steady(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index) local: u32) {
+    let pixel = pixel_index(tile, local);
     if pixel >= params.n_pixels {
         return;
     }
@@ -193,8 +200,8 @@ fn steady(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
 
 // Exact z depth and incidence cosine at the pixel centres from grid[0] (global shutter).
 @compute @workgroup_size(64)
-fn depth(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let pixel = pixel_index(gid, groups);
+fn depth(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index) local: u32) {
+    let pixel = pixel_index(tile, local);
     if pixel >= params.n_pixels {
         return;
     }
@@ -210,8 +217,8 @@ fn depth(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
 
 // Sharp radiance, each row (or pixel) from its own pose and time in `grid`.
 @compute @workgroup_size(64)
-fn sharp(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let pixel = pixel_index(gid, groups);
+fn sharp(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index) local: u32) {
+    let pixel = pixel_index(tile, local);
     if pixel >= params.n_pixels {
         return;
     }

@@ -29,7 +29,8 @@ use scene_buffers::{ObjectRecord, SceneBuffers};
 use std::sync::{Arc, OnceLock};
 use wgpu::util::DeviceExt;
 
-const WORKGROUP: usize = 64;
+/// Side of the pixel tile of one workgroup (64 invocations, `shaders/sim_camera.wgsl`).
+const TILE: usize = 8;
 
 /// The process's device and compiled kernels, opened once: `generate --count` and the harness
 /// make many cameras, and compiling the kernels takes seconds on some drivers (lavapipe).
@@ -444,11 +445,9 @@ impl GpuCamera {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(kernel.entry()), timestamp_writes });
                 pass.set_pipeline(self.ctx.pipeline(kernel));
                 pass.set_bind_group(0, &slot.bind, &[]);
-                // Rows of 64 workgroups: far below the 65535 per dimension, and every image of
-                // more than 4096 pixels (the tests' too) runs the two-dimensional indexing.
-                let groups = self.n_pixels.div_ceil(WORKGROUP);
-                let x = groups.min(64);
-                pass.dispatch_workgroups(x as u32, groups.div_ceil(x) as u32, 1);
+                // One workgroup per 8 × 8 tile (`pixel_index` in the shader).
+                let (w, h) = (self.base.width as usize, self.base.height as usize);
+                pass.dispatch_workgroups(w.div_ceil(TILE) as u32, h.div_ceil(TILE) as u32, 1);
             }
             if read {
                 enc.copy_buffer_to_buffer(&slot.out, 0, &slot.readback[parity], 0, bytes);
