@@ -5,6 +5,9 @@
 # tests/gpu_simulator.rs carried as .devbin/gpu_simulator. Every table goes to $OUT.
 #
 #   benches/device_sim.sh    # equality on the NVIDIA driver, throughput, generate --count
+#
+# BASELINES="a b" (binaries carried under .devbin/) adds each one's throughput table, measured
+# on the same machine in the same call (bench_<name>.md), for same-machine ratios.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/isotherm-sim-gpu}
@@ -20,6 +23,10 @@ echo "equality rc $?" >> "$OUT/equality.txt"
 # alternating, medians of 3 (no ground-truth images, no bag: the bench's settings).
 timeout 330 "$B" bench --backend wgpu --resolutions 640x512,320x256 --frames 60 --runs 3 > "$OUT/bench_wgpu.md" 2>&1
 echo "bench rc $?" >> "$OUT/bench_wgpu.md"
+for base in ${BASELINES:-}; do
+    timeout 330 ".devbin/$base" bench --backend wgpu --resolutions 640x512,320x256 --frames 60 --runs 3 > "$OUT/bench_$base.md" 2>&1
+    echo "bench rc $?" >> "$OUT/bench_$base.md"
+done
 # Large-scale generation through the GPU: four 10 s quickstart sequences with every output.
 { time timeout 120 "$B" generate scenarios/quickstart.toml --out /tmp/batch --count 4 --backend wgpu --no-rosbag; } \
     > "$OUT/generate_count.txt" 2>&1

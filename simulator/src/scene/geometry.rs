@@ -186,21 +186,25 @@ pub struct Accelerator {
     nodes: Vec<Node>,
 }
 
+/// Whether the ray enters the node's box within (0, t_max): the slab test, all three axes
+/// without early exits (branch-free min/max; the entry distance only grows and the exit only
+/// shrinks from axis to axis, so this is the early-exit test's answer; a NaN slab, 0 · ∞ at
+/// a box face, is ignored by both through `f64::max` / `f64::min`).
 #[inline]
 fn slab(node: &Node, origin: &Vector3<f64>, inv_dir: &Vector3<f64>, t_max: f64) -> bool {
-    let mut t0: f64 = 0.0;
-    let mut t1 = t_max;
-    for i in 0..3 {
+    let axis = |i: usize| {
         let a = (node.min[i] - origin[i]) * inv_dir[i];
         let b = (node.max[i] - origin[i]) * inv_dir[i];
-        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-        t0 = t0.max(lo);
-        t1 = t1.min(hi);
-        if t0 > t1 {
-            return false;
+        if a < b {
+            (a, b)
+        } else {
+            (b, a)
         }
-    }
-    true
+    };
+    let ((lo0, hi0), (lo1, hi1), (lo2, hi2)) = (axis(0), axis(1), axis(2));
+    let t0 = 0.0f64.max(lo0).max(lo1).max(lo2);
+    let t1 = t_max.min(hi0).min(hi1).min(hi2);
+    t0 <= t1
 }
 
 impl Accelerator {
