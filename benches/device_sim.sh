@@ -6,13 +6,15 @@
 #
 #   benches/device_sim.sh    # equality on the NVIDIA driver, throughput, generate --count
 #
-# BASELINES="a b" (binaries carried under .devbin/) adds each one's throughput table, measured
-# on the same machine in the same call (bench_<name>.md), for same-machine ratios.
+# BASELINES="a b" (binaries carried under .devbin/) adds each one's throughput table (30 frames
+# a run), measured on the same machine in the same call (bench_<name>.md), for same-machine
+# ratios; B=path runs another binary than target/release/isotherm (a stripped copy fits the
+# carry limit better).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/isotherm-sim-gpu}
 mkdir -p "$OUT"
-B=$PWD/target/release/isotherm
+B=${B:-$PWD/target/release/isotherm}
 
 . benches/device_env.sh
 
@@ -24,7 +26,7 @@ echo "equality rc $?" >> "$OUT/equality.txt"
 timeout 330 "$B" bench --backend wgpu --resolutions 640x512,320x256 --frames 60 --runs 3 > "$OUT/bench_wgpu.md" 2>&1
 echo "bench rc $?" >> "$OUT/bench_wgpu.md"
 for base in ${BASELINES:-}; do
-    timeout 330 ".devbin/$base" bench --backend wgpu --resolutions 640x512,320x256 --frames 60 --runs 3 > "$OUT/bench_$base.md" 2>&1
+    timeout 200 ".devbin/$base" bench --backend wgpu --resolutions 640x512,320x256 --frames 30 --runs 3 > "$OUT/bench_$base.md" 2>&1
     echo "bench rc $?" >> "$OUT/bench_$base.md"
 done
 # Large-scale generation through the GPU: four 10 s quickstart sequences with every output.
