@@ -133,13 +133,9 @@ fn step_time(j: u32, n: u32) -> f32 {
     return params.t_end * f32(j) / f32(n);
 }
 
-// One pixel over [now, t_end): outputs = (signal bits or NaN where not read, samples, probes).
-@compute @workgroup_size(64)
-fn advance(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index) local: u32) {
-    let pixel = pixel_index(tile, local);
-    if pixel >= params.n_pixels {
-        return;
-    }
+// One pixel over [now, t_end): writes its signal (bits, or NaN where not read) and returns its
+// (samples, probes).
+fn advance_pixel(pixel: u32) -> vec2<u32> {
     let row = pixel / params.width; let col = pixel % params.width;
     let t_read = params.first_row + f32(row) * params.line_time + f32(col) * params.pixel_time;
     let n = max(steps[pixel], 1u);
@@ -177,7 +173,35 @@ fn advance(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_ind
         t0 = t1;
     }
     state[pixel] = m;
-    outputs[pixel] = vec4<u32>(select(0x7fc00000u, bitcast<u32>(signal), was_read), n * spp, probes, 0u);
+    outputs[pixel] = select(0x7fc00000u, bitcast<u32>(signal), was_read);
+    return vec2<u32>(n * spp, probes);
+}
+
+var<workgroup> tile_samples: atomic<u32>;
+var<workgroup> tile_probes: atomic<u32>;
+
+// The tile's pixels over the interval; its sample and probe counts summed in workgroup memory
+// (integer sums: the same whatever the order) and written after the signals.
+@compute @workgroup_size(64)
+fn advance(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index) local: u32,
+           @builtin(num_workgroups) tiles: vec3<u32>) {
+    let pixel = pixel_index(tile, local);
+    if local == 0u {
+        atomicStore(&tile_samples, 0u);
+        atomicStore(&tile_probes, 0u);
+    }
+    workgroupBarrier();
+    if pixel < params.n_pixels {
+        let counts = advance_pixel(pixel);
+        atomicAdd(&tile_samples, counts.x);
+        atomicAdd(&tile_probes, counts.y);
+    }
+    workgroupBarrier();
+    if local == 0u {
+        let t = tile.x + tile.y * tiles.x;
+        outputs[params.n_pixels + 2u * t] = atomicLoad(&tile_samples);
+        outputs[params.n_pixels + 2u * t + 1u] = atomicLoad(&tile_probes);
+    }
 }
 
 // Steady state on the view of grid[0]: every sample's incident radiance, the filter at their mean.
@@ -212,7 +236,8 @@ fn depth(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index
     if r.distance < NO_HIT {
         z = bitcast<u32>(r.distance * ray.z);
     }
-    outputs[pixel] = vec4<u32>(z, bitcast<u32>(r.cos_incidence), 0u, 0u);
+    outputs[2u * pixel] = z;
+    outputs[2u * pixel + 1u] = bitcast<u32>(r.cos_incidence);
 }
 
 // Sharp radiance, each row (or pixel) from its own pose and time in `grid`.
@@ -228,5 +253,5 @@ fn sharp(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index
         let sub = pixel * params.spp + s;
         sum += trace(pose.p.xyz, rotate(pose.q, rays[sub].xyz), pose.p.w).radiance;
     }
-    outputs[pixel] = vec4<u32>(bitcast<u32>(sum / f32(params.spp)), 0u, 0u, 0u);
+    outputs[pixel] = bitcast<u32>(sum / f32(params.spp));
 }

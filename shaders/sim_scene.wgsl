@@ -51,7 +51,10 @@ struct GridPose { q: vec4<f32>, p: vec4<f32>, }
 @group(0) @binding(7) var<storage, read> steps: array<u32>;
 @group(0) @binding(8) var<storage, read_write> state: array<f32>;
 @group(0) @binding(9) var<storage, read_write> incident: array<vec2<u32>>;  // (radiance bits, surface)
-@group(0) @binding(10) var<storage, read_write> outputs: array<vec4<u32>>;
+// Each kernel's compact results (`GpuCamera` reads back only these words): advance, the
+// signal bits per pixel then (samples, probes) per tile; depth, (z, cos) per pixel; sharp, the
+// radiance per pixel.
+@group(0) @binding(10) var<storage, read_write> outputs: array<u32>;
 
 const BAND_MIN_K: f32 = 150.0;
 const RAY_EPSILON_M: f32 = 1e-6;

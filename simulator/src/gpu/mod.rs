@@ -428,10 +428,10 @@ impl GpuCamera {
     }
 
     /// Submits `kernels`, in order, each over every pixel with its slot's inputs; those marked
-    /// `true` copy their `out` records to the slot's readback buffer of `parity`.
+    /// `true` copy their results ([`GpuCamera::result_words`]) to the slot's readback buffer of
+    /// `parity`.
     fn submit(&self, kernels: &[(Kernel, SlotId, bool)], parity: usize, timed: bool) -> wgpu::SubmissionIndex {
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("simulator frame") });
-        let bytes = (self.n_pixels * 16) as u64;
         let timer = self.timer.as_ref().filter(|_| timed);
         let first_query = 4 * parity as u32;
         for (i, &(kernel, id, read)) in kernels.iter().enumerate() {
@@ -450,6 +450,7 @@ impl GpuCamera {
                 pass.dispatch_workgroups(w.div_ceil(TILE) as u32, h.div_ceil(TILE) as u32, 1);
             }
             if read {
+                let bytes = 4 * self.result_words(kernel) as u64;
                 enc.copy_buffer_to_buffer(&slot.out, 0, &slot.readback[parity], 0, bytes);
             }
         }
@@ -462,13 +463,30 @@ impl GpuCamera {
         self.ctx.queue.submit([enc.finish()])
     }
 
-    /// Waits for `submission` and returns the contents of `buffers` (mappable, each read whole,
-    /// as 16-byte records).
-    fn read(&self, submission: wgpu::SubmissionIndex, buffers: &[&wgpu::Buffer]) -> Result<Vec<Vec<[u32; 4]>>> {
+    /// The 32-bit words of a kernel's results: advance, the signal of every pixel then
+    /// (samples, probes) of every tile; depth, (z, cos) of every pixel; sharp, the radiance of
+    /// every pixel (`shaders/sim_camera.wgsl`).
+    fn result_words(&self, kernel: Kernel) -> usize {
+        let n = self.n_pixels;
+        match kernel {
+            Kernel::Advance => n + 2 * self.tiles(),
+            Kernel::Depth => 2 * n,
+            Kernel::Sharp | Kernel::Steady => n,
+        }
+    }
+
+    /// Workgroups (8 × 8 tiles) of a dispatch.
+    fn tiles(&self) -> usize {
+        (self.base.width as usize).div_ceil(TILE) * (self.base.height as usize).div_ceil(TILE)
+    }
+
+    /// Waits for `submission` and returns the first `words` 32-bit words of each of `buffers`
+    /// (mappable).
+    fn read(&self, submission: wgpu::SubmissionIndex, buffers: &[(&wgpu::Buffer, usize)]) -> Result<Vec<Vec<u32>>> {
         let (tx, rx) = std::sync::mpsc::channel();
-        for buffer in buffers {
+        for &(buffer, words) in buffers {
             let tx = tx.clone();
-            buffer.map_async(wgpu::MapMode::Read, .., move |r| {
+            buffer.map_async(wgpu::MapMode::Read, ..4 * words as u64, move |r| {
                 let _ = tx.send(r);
             });
         }
@@ -483,13 +501,13 @@ impl GpuCamera {
         }
         buffers
             .iter()
-            .map(|buffer| {
-                let records = {
-                    let view = buffer.get_mapped_range(..).map_err(|e| SimError::Gpu(format!("reading back: {e}")))?;
-                    bytemuck::pod_collect_to_vec::<u8, [u32; 4]>(&view)
+            .map(|&(buffer, words)| {
+                let values = {
+                    let view = buffer.get_mapped_range(..4 * words as u64).map_err(|e| SimError::Gpu(format!("reading back: {e}")))?;
+                    bytemuck::pod_collect_to_vec::<u8, u32>(&view)
                 };
                 buffer.unmap();
-                Ok(records)
+                Ok(values)
             })
             .collect()
     }
@@ -525,8 +543,8 @@ impl GpuCamera {
     /// at the pixel centres.
     pub fn read_depth(&mut self) -> Result<(Vec<f32>, Vec<f32>)> {
         let submission = self.pending_depth.take().ok_or(SimError::OutOfOrder("no queued depth render to read"))?;
-        let records = self.read(submission, &[self.readback(SlotId::Depth, 0)])?.concat();
-        Ok(records.iter().map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip())
+        let words = self.read(submission, &[(self.readback(SlotId::Depth, 0), self.result_words(Kernel::Depth))])?.concat();
+        Ok(words.chunks_exact(2).map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip())
     }
 
     /// Device time of the advances and sharp renders collected so far, s, from timestamps at
@@ -564,30 +582,28 @@ impl GpuCamera {
     /// time is not in the interval) and the sharp render, where queued.
     pub fn collect_plane(&mut self) -> Result<(Vec<f64>, Option<Vec<f32>>)> {
         let p = self.pending.pop_front().ok_or(SimError::OutOfOrder("no queued frame to collect"))?;
-        let mut buffers = vec![self.readback(SlotId::Plane, p.parity)];
+        let mut buffers = vec![(self.readback(SlotId::Plane, p.parity), self.result_words(Kernel::Advance))];
         if p.sharp {
-            buffers.push(self.readback(SlotId::Sharp, p.parity));
+            buffers.push((self.readback(SlotId::Sharp, p.parity), self.result_words(Kernel::Sharp)));
         }
         if let Some(t) = &self.timer {
-            buffers.push(&t.read[p.parity]);
+            buffers.push((&t.read[p.parity], TIMER_BYTES as usize / 4));
         }
         let mut contents = self.read(p.submission, &buffers)?.into_iter();
         let plane = contents.next().unwrap_or_default();
         let sharp_records = if p.sharp { contents.next() } else { None };
         if let (Some(t), Some(total), Some(stamps)) = (&self.timer, self.kernel_s.as_mut(), contents.next()) {
-            let ticks: Vec<u64> = bytemuck::pod_collect_to_vec(&stamps);
+            let ticks: Vec<u64> = stamps.chunks_exact(2).map(|w| u64::from(w[0]) | (u64::from(w[1]) << 32)).collect();
             let passes = if p.sharp { 2 } else { 1 };
             *total += (0..passes).map(|i| ticks[2 * i + 1].saturating_sub(ticks[2 * i]) as f64 * t.period_ns * 1e-9).sum::<f64>();
         }
-        let signal = plane
-            .iter()
-            .map(|r| {
-                self.samples_taken += u64::from(r[1]) + u64::from(r[2]);
-                self.edge_probes += u64::from(r[2]);
-                f64::from(f32::from_bits(r[0]))
-            })
-            .collect();
-        let sharp = sharp_records.map(|r| r.iter().map(|r| f32::from_bits(r[0])).collect());
+        let (signal_bits, tile_counts) = plane.split_at(self.n_pixels.min(plane.len()));
+        for counts in tile_counts.chunks_exact(2) {
+            self.samples_taken += u64::from(counts[0]) + u64::from(counts[1]);
+            self.edge_probes += u64::from(counts[1]);
+        }
+        let signal = signal_bits.iter().map(|&bits| f64::from(f32::from_bits(bits))).collect();
+        let sharp = sharp_records.map(|r| r.iter().map(|&bits| f32::from_bits(bits)).collect());
         Ok((signal, sharp))
     }
 
