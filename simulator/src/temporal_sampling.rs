@@ -23,7 +23,7 @@ use crate::camera::{PinholeRadtan, RayTable};
 use crate::microbolometer::MicrobolometerConfig;
 use crate::trajectory::Trajectory;
 use isotherm_sequence::Pose;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
 /// Renders per frame interval, global bound: enough that image motion per render stays under
@@ -71,25 +71,28 @@ struct PointMotion {
     path_px: f64,
 }
 
-/// The image motion of the surface point behind pixel `i` (None: it leaves the front of the
-/// camera, so the plan cannot bound it).
-fn point_motion(
-    camera: &PinholeRadtan,
-    ray: &Vector3<f64>,
-    depth_m: f32,
-    snapshot: &Pose,
-    cameras_from_world: &[Pose],
-) -> Option<PointMotion> {
+/// A flow-sample camera seen from the depth frame's camera: point_in_camera =
+/// rotation · point_in_snapshot + translation (one matrix product per pixel and sample instead
+/// of the world round trip through two quaternions).
+struct CameraFromSnapshot {
+    rotation: Matrix3<f64>,
+    translation: Vector3<f64>,
+}
+
+/// The image motion of the surface point behind a pixel of centre ray `ray` and depth
+/// `depth_m` in the depth frame (None: it leaves the front of the camera, so the plan cannot
+/// bound it).
+fn point_motion(camera: &PinholeRadtan, ray: &Vector3<f64>, depth_m: f32, cameras: &[CameraFromSnapshot]) -> Option<PointMotion> {
     let depth_m = f64::from(depth_m);
-    // The surface point in the world; a miss is a direction at infinity, moved by rotation only.
-    let seen = (depth_m.is_finite() && depth_m > 0.0).then(|| snapshot * nalgebra::Point3::from(ray * (depth_m / ray.z)));
-    let direction_in_world = snapshot.rotation * ray;
+    // The surface point in the depth frame's camera; a miss is a direction at infinity, moved
+    // by rotation only.
+    let seen = (depth_m.is_finite() && depth_m > 0.0).then(|| ray * (depth_m / ray.z));
     let mut previous: Option<(f64, f64)> = None;
     let mut motion = PointMotion { largest_segment_px: 0.0, path_px: 0.0 };
-    for camera_from_world in cameras_from_world {
+    for c in cameras {
         let point_in_camera = match seen {
-            Some(point_in_world) => (camera_from_world * point_in_world).coords,
-            None => camera_from_world.rotation * direction_in_world,
+            Some(point_in_snapshot) => c.rotation * point_in_snapshot + c.translation,
+            None => c.rotation * ray,
         };
         let pixel = camera.project(&point_in_camera)?;
         if let Some(p) = previous {
@@ -132,10 +135,18 @@ pub fn per_pixel_steps(inputs: &PlanInputs, t0_s: f64, t1_s: f64, global: usize)
     let cameras_from_world: Vec<Pose> =
         (0..FLOW_SAMPLES).map(|k| trajectory.pose(t0_s + (t1_s - t0_s) * k as f64 / (FLOW_SAMPLES - 1) as f64).inverse()).collect();
     let segments = (FLOW_SAMPLES - 1) as f64;
-    let motions: Vec<Option<PointMotion>> = (0..n)
-        .into_par_iter()
-        .map(|i| point_motion(camera, &rays.centre[i], snapshot.depth_m[i], &snapshot.world_from_camera, &cameras_from_world))
+    let cameras: Vec<CameraFromSnapshot> = cameras_from_world
+        .iter()
+        .map(|camera_from_world| {
+            let camera_from_snapshot = camera_from_world * snapshot.world_from_camera;
+            CameraFromSnapshot {
+                rotation: camera_from_snapshot.rotation.to_rotation_matrix().into_inner(),
+                translation: camera_from_snapshot.translation.vector,
+            }
+        })
         .collect();
+    let motions: Vec<Option<PointMotion>> =
+        (0..n).into_par_iter().map(|i| point_motion(camera, &rays.centre[i], snapshot.depth_m[i], &cameras)).collect();
     let largest_flow_px = motions.par_iter().flatten().map(|m| m.path_px).reduce(|| 0.0, f64::max);
     let need = motions
         .par_iter()
