@@ -259,10 +259,11 @@ struct CameraWritten {
 /// An image file to encode and write.
 type ImageJob = Box<dyn FnOnce() -> Result<()> + Send>;
 
-/// Image files encoded and written on a thread of their own while the next frame is simulated
-/// (PNG and EXR encoding is single-threaded and was a quarter of the frame time on the GPU
-/// backend at 640×512). The files are independent, so their order does not matter; the first
-/// error is kept and returned when the queue is closed, before anything is committed.
+/// Image files encoded and written on threads of their own ([`image_writer_threads`]) while the
+/// next frame is simulated (PNG and EXR encoding is single-threaded and was a quarter of the
+/// frame time on the GPU backend at 640×512). The files are independent, so their order does
+/// not matter; the first error is kept and returned when the queue is closed, before anything
+/// is committed.
 struct ImageQueue {
     jobs: std::sync::mpsc::SyncSender<ImageJob>,
     dir: PathBuf,
@@ -296,22 +297,41 @@ fn write_camera(
     let dir = out.dir.clone();
     std::thread::scope(|scope| {
         let (jobs, receiver) = std::sync::mpsc::sync_channel::<ImageJob>(16);
-        let writer = scope.spawn(move || {
-            let mut first = Ok(());
-            for job in receiver {
-                if first.is_ok() {
-                    first = job();
-                }
-            }
-            first
-        });
+        let receiver = std::sync::Arc::new(std::sync::Mutex::new(receiver));
+        let writers: Vec<_> = (0..image_writer_threads())
+            .map(|_| {
+                let receiver = std::sync::Arc::clone(&receiver);
+                scope.spawn(move || {
+                    let mut first = Ok(());
+                    // A poisoned lock means another writer panicked; its join reports that.
+                    while let Some(job) = receiver.lock().ok().and_then(|r| r.recv().ok()) {
+                        if first.is_ok() {
+                            first = job();
+                        }
+                    }
+                    first
+                })
+            })
+            .collect();
         let queue = ImageQueue { jobs, dir: dir.clone() };
         let written = camera_loop(scenario, camera, out, n_frames, camera_from_imu, summary, progress, &queue);
         drop(queue);
-        let images = writer.join().map_err(|_| SimError::io(&dir, std::io::Error::other("the image writer thread panicked")))?;
+        let mut images = Ok(());
+        for writer in writers {
+            let result = writer.join().map_err(|_| SimError::io(&dir, std::io::Error::other("an image writer thread panicked")))?;
+            images = images.and(result);
+        }
         let written = written?;
         images.map(|()| written)
     })
+}
+
+/// Image writer threads: one per four cores, at most four (a 640×512 frame with every
+/// ground-truth image is six PNG/EXR files, about 20 ms of single-threaded encoding — more
+/// than the GPU backend's frame time). The files are independent, so the number of writers
+/// changes no output.
+fn image_writer_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get()).div_ceil(4).clamp(1, 4)
 }
 
 /// The frame loop of [`write_camera`]; image files go through `images`.
