@@ -116,7 +116,7 @@ pub fn generator() -> Generator {
     }
 }
 
-fn load_scene(scenario: &Scenario, loaded: &LoadedScenario) -> Result<Scene> {
+pub(crate) fn load_scene(scenario: &Scenario, loaded: &LoadedScenario) -> Result<Scene> {
     if let Some(room) = &scenario.scene.procedural_room {
         let file = crate::scene::procedural::generate(room, scenario.seed);
         return Scene::build(&file, &loaded.base_dir, scenario.seed);
@@ -125,7 +125,7 @@ fn load_scene(scenario: &Scenario, loaded: &LoadedScenario) -> Result<Scene> {
     Scene::load(spec, &loaded.base_dir, scenario.seed).map_err(|e| loaded.locate(e))
 }
 
-fn load_trajectory(scenario: &Scenario, loaded: &LoadedScenario) -> Result<Trajectory> {
+pub(crate) fn load_trajectory(scenario: &Scenario, loaded: &LoadedScenario) -> Result<Trajectory> {
     let tum = match &scenario.trajectory.tum {
         Some(t) => {
             let path = loaded.base_dir.join(&t.path);

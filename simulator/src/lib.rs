@@ -32,6 +32,8 @@ pub mod scene;
 pub mod spline;
 pub mod temporal_sampling;
 pub mod thermal_camera;
+#[cfg(test)]
+mod thermal_camera_tests;
 pub mod trajectory;
 
 pub use error::{Result, SimError};

@@ -1,0 +1,101 @@
+//! The camera's submit / collect protocol: the frames do not depend on how far ahead frames are
+//! submitted, and calls out of order are errors.
+
+use crate::error::SimError;
+use crate::generate::{load_scene, load_trajectory};
+use crate::radiometry::BandRadiance;
+use crate::scenario::LoadedScenario;
+use crate::thermal_camera::ThermalCamera;
+use std::path::Path;
+
+/// 9 frames of 32×24 on the office orbit, a shutter correction every 0.1 s (frozen frames).
+const SCENARIO: &str = r#"name = "pipeline"
+seed = 3
+duration_s = 0.3
+
+[scene]
+file = "builtin:office"
+
+[trajectory]
+speed = "fast"
+
+[trajectory.orbit]
+center_m = [0.0, 0.0, 0.9]
+radius_m = 2.2
+height_m = 1.5
+period_s = 20.0
+
+[camera]
+width = 32
+height = 24
+
+[camera.nuc]
+interval_s = 0.1
+freeze_s = 0.04
+
+[depth]
+enabled = true
+"#;
+
+/// What a collected frame holds, compared bit for bit.
+#[derive(Debug, PartialEq)]
+struct FrameOutputs {
+    counts: Vec<u16>,
+    signal_bits: Vec<u64>,
+    depth_m: Vec<f32>,
+    sharp: Vec<f32>,
+}
+
+/// Every frame's outputs, submitting `ahead` frames before collecting (1: frame by frame; 2:
+/// the generator's order).
+fn frames(ahead: usize) -> Vec<FrameOutputs> {
+    let loaded = LoadedScenario::from_text(Path::new("pipeline.toml"), SCENARIO.to_string()).unwrap();
+    let scenario = &loaded.scenario;
+    let scene = load_scene(scenario, &loaded).unwrap();
+    let trajectory = load_trajectory(scenario, &loaded).unwrap();
+    let band = BandRadiance::new(&scenario.camera.band);
+    let mut camera = ThermalCamera::new(&scenario.camera, &scene, &band, &trajectory, scenario.seed, scenario.duration_s).unwrap();
+    let n = 9;
+    let mut out = Vec::new();
+    let mut submitted = 0;
+    for _ in 0..n {
+        while submitted < n && submitted < out.len() + ahead {
+            camera.submit(submitted, true).unwrap();
+            submitted += 1;
+        }
+        let c = camera.collect().unwrap();
+        out.push(FrameOutputs {
+            counts: c.frame.counts,
+            signal_bits: c.frame.signal.iter().map(|s| s.to_bits()).collect(),
+            depth_m: c.exact_z,
+            sharp: c.sharp.unwrap(),
+        });
+    }
+    assert!(camera.nuc_events() >= 2, "the scenario exercises shutter corrections");
+    out
+}
+
+#[test]
+fn frames_are_the_same_whether_submitted_one_or_two_ahead() {
+    let (one, two) = (frames(1), frames(2));
+    assert_eq!(one.len(), 9);
+    for (k, (a, b)) in one.iter().zip(&two).enumerate() {
+        assert!(a == b, "frame {k} differs");
+    }
+}
+
+#[test]
+fn collecting_before_submitting_or_submitting_three_ahead_is_an_error() {
+    let loaded = LoadedScenario::from_text(Path::new("pipeline.toml"), SCENARIO.to_string()).unwrap();
+    let scenario = &loaded.scenario;
+    let scene = load_scene(scenario, &loaded).unwrap();
+    let trajectory = load_trajectory(scenario, &loaded).unwrap();
+    let band = BandRadiance::new(&scenario.camera.band);
+    let mut camera = ThermalCamera::new(&scenario.camera, &scene, &band, &trajectory, scenario.seed, scenario.duration_s).unwrap();
+    assert!(matches!(camera.collect(), Err(SimError::OutOfOrder(_))));
+    camera.submit(0, false).unwrap();
+    camera.submit(1, false).unwrap();
+    assert!(matches!(camera.submit(2, false), Err(SimError::OutOfOrder(_))));
+    assert!(camera.collect().is_ok() && camera.collect().is_ok());
+    assert!(matches!(camera.collect(), Err(SimError::OutOfOrder(_))));
+}
