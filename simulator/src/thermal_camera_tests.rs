@@ -49,12 +49,22 @@ struct FrameOutputs {
 /// Every frame's outputs, submitting `ahead` frames before collecting (1: frame by frame; 2:
 /// the generator's order).
 fn frames(ahead: usize) -> Vec<FrameOutputs> {
+    with_camera(|camera| frames_of(camera, ahead))
+}
+
+/// Runs `f` on a camera of [`SCENARIO`].
+fn with_camera<T>(f: impl FnOnce(&mut ThermalCamera) -> T) -> T {
     let loaded = LoadedScenario::from_text(Path::new("pipeline.toml"), SCENARIO.to_string()).unwrap();
     let scenario = &loaded.scenario;
     let scene = load_scene(scenario, &loaded).unwrap();
     let trajectory = load_trajectory(scenario, &loaded).unwrap();
     let band = BandRadiance::new(&scenario.camera.band);
     let mut camera = ThermalCamera::new(&scenario.camera, &scene, &band, &trajectory, scenario.seed, scenario.duration_s).unwrap();
+    f(&mut camera)
+}
+
+/// The frames of `camera`, `ahead` submitted before each collection.
+fn frames_of(camera: &mut ThermalCamera, ahead: usize) -> Vec<FrameOutputs> {
     let n = 9;
     let mut out = Vec::new();
     let mut submitted = 0;
@@ -86,16 +96,12 @@ fn frames_are_the_same_whether_submitted_one_or_two_ahead() {
 
 #[test]
 fn collecting_before_submitting_or_submitting_three_ahead_is_an_error() {
-    let loaded = LoadedScenario::from_text(Path::new("pipeline.toml"), SCENARIO.to_string()).unwrap();
-    let scenario = &loaded.scenario;
-    let scene = load_scene(scenario, &loaded).unwrap();
-    let trajectory = load_trajectory(scenario, &loaded).unwrap();
-    let band = BandRadiance::new(&scenario.camera.band);
-    let mut camera = ThermalCamera::new(&scenario.camera, &scene, &band, &trajectory, scenario.seed, scenario.duration_s).unwrap();
-    assert!(matches!(camera.collect(), Err(SimError::OutOfOrder(_))));
-    camera.submit(0, false).unwrap();
-    camera.submit(1, false).unwrap();
-    assert!(matches!(camera.submit(2, false), Err(SimError::OutOfOrder(_))));
-    assert!(camera.collect().is_ok() && camera.collect().is_ok());
-    assert!(matches!(camera.collect(), Err(SimError::OutOfOrder(_))));
+    with_camera(|camera| {
+        assert!(matches!(camera.collect(), Err(SimError::OutOfOrder(_))));
+        camera.submit(0, false).unwrap();
+        camera.submit(1, false).unwrap();
+        assert!(matches!(camera.submit(2, false), Err(SimError::OutOfOrder(_))));
+        assert!(camera.collect().is_ok() && camera.collect().is_ok());
+        assert!(matches!(camera.collect(), Err(SimError::OutOfOrder(_))));
+    });
 }

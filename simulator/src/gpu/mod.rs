@@ -315,8 +315,8 @@ impl GpuCamera {
                 pass.set_pipeline(self.ctx.pipeline(kernel));
                 pass.set_bind_group(0, &slot.bind, &[]);
                 // One workgroup per 8 × 8 tile (`pixel_index` in the shader).
-                let (w, h) = (self.base.width as usize, self.base.height as usize);
-                pass.dispatch_workgroups(w.div_ceil(TILE) as u32, h.div_ceil(TILE) as u32, 1);
+                let [x, y] = self.tile_grid();
+                pass.dispatch_workgroups(x as u32, y as u32, 1);
             }
             if read {
                 let bytes = 4 * self.result_words(kernel) as u64;
@@ -344,9 +344,15 @@ impl GpuCamera {
         }
     }
 
-    /// Workgroups (8 × 8 tiles) of a dispatch.
+    /// Workgroups (8 × 8 tiles) of a dispatch, across and down.
+    fn tile_grid(&self) -> [usize; 2] {
+        [(self.base.width as usize).div_ceil(TILE), (self.base.height as usize).div_ceil(TILE)]
+    }
+
+    /// Workgroups of a dispatch.
     fn tiles(&self) -> usize {
-        (self.base.width as usize).div_ceil(TILE) * (self.base.height as usize).div_ceil(TILE)
+        let [x, y] = self.tile_grid();
+        x * y
     }
 
     /// Waits for `submission` and returns the first `words` 32-bit words of each of `buffers`
