@@ -128,11 +128,11 @@ pub fn load_config(options: &SlamOptions) -> Result<PiEatConfig> {
 }
 
 fn frames_csv(output: &PiEatOutput) -> String {
-    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians,gap_frames,edges,median_gradient,canny_high,depth_conditioning,edge_repeatability,translation_sigma_m,rotation_sigma_deg\n");
+    let mut text = String::from("frame,timestamp_ns,inliers,ge_klt_loss,depth_residuals,lost,relocalised,first_inliers,first_jump_m,first_jump_deg,keyframe,gaussians,gap_frames,edges,median_gradient,canny_high,depth_conditioning,edge_repeatability,translation_sigma_m,rotation_sigma_deg,evidence_sigma_px,evidence_edges,unobservable\n");
     for f in &output.frames {
         let _ = writeln!(
             text,
-            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{},{:.2},{},{},{:.1},{:.4},{:.3},{:.3e},{:.3e}",
+            "{},{},{},{:.6},{},{},{},{},{:.5},{:.3},{},{},{:.2},{},{},{:.1},{:.4},{:.3},{:.3e},{:.3e},{:.3e},{},{}",
             f.frame,
             f.timestamp_ns,
             f.inliers,
@@ -152,7 +152,10 @@ fn frames_csv(output: &PiEatOutput) -> String {
             f.depth_conditioning,
             f.edge_repeatability,
             f.translation_sigma_m,
-            f.rotation_sigma_deg
+            f.rotation_sigma_deg,
+            f.evidence_sigma_px,
+            f.evidence_edges,
+            u8::from(f.unobservable)
         );
     }
     text

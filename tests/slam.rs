@@ -263,3 +263,50 @@ fn lost_frames_are_flagged_and_left_out_of_the_trajectory() {
     let ate = ate_rmse_m(&seq, &out.join("trajectory.tum"));
     assert!(ate <= 0.02, "ATE {ate} m of the tracked frames");
 }
+
+/// Issue 14, item 4: a walk along a shaded facade (one wall at air temperature, its only edge
+/// the wall–ground line along the walk) leaves the motion along the wall to nothing but the
+/// sensor's static defects and noise edges. With the evidence check (the default) every frame
+/// after the first is reported lost for that reason, and the trajectory holds no drifted
+/// pose; without it (`evidence.max_sigma_px=0`) the same frames look tracked while the
+/// estimate holds still over the walk.
+#[test]
+fn a_view_that_leaves_the_motion_free_is_lost_not_drifted() {
+    let dir = TempDir::new("slam-evidence");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/thermal-depth-wide/tune/courtyard-shaded-facade-walk-slow.toml"
+    ))
+    .unwrap();
+    assert!(text.contains("duration_s = 4.0"), "{text}");
+    let scenario = dir.write("shaded.toml", &text.replace("duration_s = 4.0", "duration_s = 1.5"));
+    let seq = dir.path().join("seq");
+    let (ok, _, err) = isotherm(&["generate", s(&scenario), "--out", s(&seq), "--no-rosbag", "--no-ground-truth-images"]);
+    assert!(ok, "{err}");
+    let column = |log: &str, name: &str| -> Vec<String> {
+        let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
+        let c = header.iter().position(|h| *h == name).unwrap();
+        log.lines().skip(1).map(|l| l.split(',').nth(c).unwrap().to_string()).collect()
+    };
+    let on = dir.path().join("on");
+    let (ok, _, err) = isotherm(&["slam", s(&seq), "--out", s(&on)]);
+    assert!(ok, "{err}");
+    let log = std::fs::read_to_string(on.join("frames.csv")).unwrap();
+    let unobservable = column(&log, "unobservable");
+    assert_eq!(unobservable.len(), 45);
+    let flagged = unobservable.iter().skip(1).filter(|v| *v == "1").count();
+    assert!(flagged >= 40, "{flagged} of 44 frames unobservable\n{log}");
+    let sigma: Vec<f64> =
+        column(&log, "evidence_sigma_px").iter().skip(1).filter_map(|v| v.parse().ok()).filter(|v: &f64| v.is_finite()).collect();
+    assert!(sigma.iter().all(|&v| v > 0.5), "{sigma:?}");
+    let poses = std::fs::read_to_string(on.join("trajectory.tum")).unwrap().lines().filter(|l| !l.starts_with('#')).count();
+    assert!(poses <= 5, "{poses} poses written");
+    // The check off: nothing lost, and the held estimate is off by the walk.
+    let off = dir.path().join("off");
+    let (ok, _, err) = isotherm(&["slam", s(&seq), "--out", s(&off), "--set", "evidence.max_sigma_px=0"]);
+    assert!(ok, "{err}");
+    let log = std::fs::read_to_string(off.join("frames.csv")).unwrap();
+    assert!(column(&log, "lost").iter().filter(|v| *v == "1").count() <= 2, "{log}");
+    let ate = ate_rmse_m(&seq, &off.join("trajectory.tum"));
+    assert!(ate > 0.1, "ATE {ate} m without the check");
+}

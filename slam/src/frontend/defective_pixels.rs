@@ -125,6 +125,40 @@ pub fn replace(raw: &Image<f32>, params: &DefectParams) -> Image<f32> {
     out
 }
 
+/// The sensor's static defects, found as the pixels [`detect`] flags in most frames (a
+/// focal-plane defect is flagged in every frame at the same pixel; a one-pixel scene feature
+/// moves with the scene and is flagged at one pixel for a frame or two). Used to tell the
+/// edges of defects from scene edges ([`crate::pi_eat::evidence`]); it changes no pixel.
+#[derive(Debug, Clone, Default)]
+pub struct PersistentDefects {
+    /// Frames in which each pixel was flagged.
+    hits: Vec<u32>,
+    /// Frames seen.
+    frames: u32,
+}
+
+impl PersistentDefects {
+    /// Counts the defects [`detect`] finds in this frame of raw counts (`params.enabled` is
+    /// not consulted: detection never changes the image).
+    pub fn observe(&mut self, raw: &Image<f32>, params: &DefectParams) {
+        if self.hits.len() != raw.data.len() {
+            *self = Self { hits: vec![0; raw.data.len()], frames: 0 };
+        }
+        self.frames += 1;
+        for i in detect(raw, params).replaced {
+            self.hits[i] += 1;
+        }
+    }
+
+    /// The pixels (row-major indices) flagged in at least half of the frames seen and at least
+    /// min(3, frames seen) times (so a pixel flagged in the first frame counts from the start,
+    /// one flagged once in ten frames does not).
+    pub fn pixels(&self) -> Vec<usize> {
+        let needed = self.frames.min(3);
+        self.hits.iter().enumerate().filter(|&(_, &h)| h >= needed && 2 * h >= self.frames).map(|(i, _)| i).collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -195,5 +229,28 @@ mod tests {
         raw.data[100] = 0.0;
         assert_eq!(replace(&raw, &DefectParams::default()), raw);
         assert_eq!(detect(&raw, &DefectParams::default()).replaced, vec![100]);
+    }
+
+    #[test]
+    fn persistent_defects_are_those_flagged_in_most_frames() {
+        let params = DefectParams::default();
+        let mut defects = PersistentDefects::default();
+        assert!(defects.pixels().is_empty());
+        for frame in 0..10 {
+            let mut raw = textured(32, 24, 2.0);
+            raw.data[5 * 32 + 7] += 1500.0; // a hot pixel in every frame
+            if frame == 4 {
+                raw.data[10 * 32 + 20] = 0.0; // a one-frame spot (a scene feature passing)
+            }
+            if frame < 4 {
+                raw.data[12 * 32 + 3] += 1500.0; // flagged in the first four frames only
+            }
+            defects.observe(&raw, &params);
+            let pixels = defects.pixels();
+            assert!(pixels.contains(&(5 * 32 + 7)), "frame {frame}: {pixels:?}");
+            assert!(!pixels.contains(&(10 * 32 + 20)), "frame {frame}: {pixels:?}");
+            // Four of the frames so far: a defect up to frame 7, not after.
+            assert_eq!(pixels.contains(&(12 * 32 + 3)), frame < 8, "frame {frame}: {pixels:?}");
+        }
     }
 }

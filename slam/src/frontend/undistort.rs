@@ -47,6 +47,12 @@ impl Undistorter {
         Self { width, height, source, identity }
     }
 
+    /// The source position (calibration pixel coordinates, centres at integers) of every
+    /// output pixel, row-major.
+    pub fn source(&self) -> &[[f32; 2]] {
+        &self.source
+    }
+
     /// Bilinear resampling; output pixels whose source is outside take the nearest edge pixel.
     pub fn bilinear(&self, image: &Image<f32>) -> Image<f32> {
         if self.identity {

@@ -2,6 +2,7 @@
 //! scenario): one struct per stage with the paper's defaults, the ablation switches of its
 //! Table V, and the range checks that name the key a bad value breaks.
 
+use super::evidence::EvidenceParams;
 use super::keyframes::KeyframeParams;
 use super::photometric::PhotometricParams;
 use super::tracking::TrackingParams;
@@ -86,6 +87,8 @@ pub struct PiEatConfig {
     pub ge_klt: GeKltParams,
     /// §IV.B pose solve.
     pub tracking: TrackingParams,
+    /// The check that loses frames whose motion no scene edge constrains (not in the paper).
+    pub evidence: EvidenceParams,
     /// The photometric tracking of the ablation.
     pub photometric: PhotometricParams,
     /// §IV.C.
@@ -127,6 +130,17 @@ impl PiEatConfig {
         positive("keyframes.window", self.keyframes.window as f64)?;
         positive("mapping.init_stride", self.mapping.init_stride as f64)?;
         positive("tracking.depth_stride", self.tracking.depth_stride as f64)?;
+        positive("evidence.repeat_tolerance_px", self.evidence.repeat_tolerance_px)?;
+        let e = &self.evidence;
+        if e.max_sigma_px > 0.0 && !(e.resume_sigma_px > 0.0 && e.resume_sigma_px <= e.max_sigma_px) {
+            return Err(format!(
+                "evidence.resume_sigma_px must be positive and at most evidence.max_sigma_px ({}), found {}",
+                e.max_sigma_px, e.resume_sigma_px
+            ));
+        }
+        if !(0.0..1.0).contains(&e.depth_min_fraction) {
+            return Err(format!("evidence.depth_min_fraction must be in [0, 1), found {}", e.depth_min_fraction));
+        }
         let r = &self.mapping.rendering;
         if !(-0.25..=0.25).contains(&r.min_conduction) || !(-0.25..=0.25).contains(&r.max_conduction) || r.min_conduction > r.max_conduction
         {
@@ -150,6 +164,7 @@ impl PiEatConfig {
             ("mapping.lambda_iso", self.mapping.lambda_iso),
             ("mapping.rendering.extinction_rate", r.extinction_rate),
             ("mapping.rendering.conduction_rate", r.conduction_rate),
+            ("evidence.max_sigma_px", self.evidence.max_sigma_px),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(format!("{key} must be non-negative, found {v}"));

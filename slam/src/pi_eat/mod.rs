@@ -15,6 +15,7 @@
 //! thread count.
 
 pub mod config;
+pub mod evidence;
 pub mod gaps;
 pub mod keyframes;
 mod mapper;
@@ -27,6 +28,7 @@ pub mod tracking;
 pub use config::{Ablation, AblationSwitch, OutputParams, PiEatConfig, ABLATION_SWITCHES};
 pub use outputs::{FrameLog, PiEatOutput, Timing};
 
+use crate::frontend::defective_pixels::{DefectParams, PersistentDefects};
 use crate::frontend::imgproc::Image;
 use crate::frontend::preprocess::{preprocess, sensor_to_pinhole, Counts};
 use crate::frontend::undistort::{intrinsics, Undistorter};
@@ -40,7 +42,7 @@ use isotherm_sequence::{Calibration, Pose, Radiometry, Sequence, StampedPose};
 use keyframes::{should_insert, unmapped_fraction, update_window, Candidate, LastKeyframe};
 use mapper::Mapper;
 use observability::EdgeCloud;
-use relocalisation::{track_frame, Starts};
+use relocalisation::{track_frame, Starts, Tracked};
 use std::sync::Arc;
 use std::time::Instant;
 use tracking::{MotionModel, TrackTiming, TrackingFrame};
@@ -97,6 +99,10 @@ pub struct PiEatSlam {
     nominal_period_s: f64,
     /// The last frame's edges with depth and its camera_from_world (for `observability`).
     previous_edges: Option<(EdgeCloud, Pose)>,
+    /// The sensor's static defects (for `evidence`; counted only while the check is on).
+    defects: PersistentDefects,
+    /// The last checked frame was lost by the evidence check (its hysteresis state).
+    unobservable: bool,
 }
 
 impl PiEatSlam {
@@ -124,6 +130,8 @@ impl PiEatSlam {
             output: SlamOutput::default(),
             nominal_period_s: 1.0 / cam.thermal.frame_rate_hz.max(1e-9),
             previous_edges: None,
+            defects: PersistentDefects::default(),
+            unobservable: false,
             config,
         })
     }
@@ -140,6 +148,9 @@ impl PiEatSlam {
             )));
         }
         let raw = Counts { width: raw.width, height: raw.height, data: raw.data.iter().map(|&v| f32::from(v)).collect() };
+        if self.evidence_check() {
+            self.defects.observe(&raw, &DefectParams::default());
+        }
         let counts = sensor_to_pinhole(&raw, &self.undistorter, &self.config.preprocess);
         let depth_m = match frame.depth_m.take() {
             Some(d) => self.undistorter.nearest(&Image { width: d.width, height: d.height, data: d.data }).data,
@@ -157,10 +168,12 @@ impl PiEatSlam {
     }
 
     /// §IV.B: the pose of a frame (identity for the first).
-    fn track(&mut self, obs: &Observation, timestamp_ns: i64, log: &mut FrameLog) -> Result<Pose> {
+    fn track(&mut self, obs: &Observation, timestamp_ns: i64, log: &mut FrameLog) -> Result<Tracked> {
         let edges = &obs.tracking.edges;
         (log.edges, log.median_gradient, log.canny_high) = (edges.edges.len(), edges.median_gradient, edges.canny.high);
-        let Some(&last) = self.poses.last() else { return Ok(Pose::identity()) };
+        let Some(&last) = self.poses.last() else {
+            return Ok(Tracked { camera_from_world: Pose::identity(), evidence: Default::default() });
+        };
         let start = Instant::now();
         let mut moving = self.config.tracking.motion_model == MotionModel::ConstantVelocity
             && self.poses.len() >= 2
@@ -186,14 +199,50 @@ impl PiEatSlam {
         Ok(pose)
     }
 
-    /// The frame's depth conditioning and edge repeatability ([`observability`]), logged only.
-    fn log_observability(&mut self, obs: &Observation, camera_from_world: &Pose, log: &mut FrameLog) {
+    /// Whether the evidence check runs: it is on and the edges it weighs exist (GE-KLT
+    /// tracking; the photometric ablation has none).
+    fn evidence_check(&self) -> bool {
+        self.config.evidence.max_sigma_px > 0.0 && self.config.ablation.ge_klt
+    }
+
+    /// The frame's depth conditioning and edge repeatability ([`observability`]), logged, and
+    /// the evidence check ([`evidence`]), which may mark a tracked frame lost.
+    fn check_observability(&mut self, obs: &Observation, tracked: &Tracked, log: &mut FrameLog) {
         let (k, t) = (&self.view.intrinsics, &obs.tracking);
+        let camera_from_world = &tracked.camera_from_world;
         log.depth_conditioning = observability::depth_conditioning(k, &t.depth_m);
         if let Some((cloud, previous)) = &self.previous_edges {
             let current_from_previous = camera_from_world * previous.inverse();
             log.edge_repeatability =
                 observability::edge_repeatability(k, cloud, &current_from_previous, &t.edges.edges, &t.nearest, 1.0).unwrap_or(f64::NAN);
+            let params = self.config.evidence;
+            if self.evidence_check() && !log.lost && !self.poses.is_empty() {
+                let tolerance = params.repeat_tolerance_px;
+                let repeated = observability::repeated_edges(k, cloud, &current_from_previous, &t.edges.edges, &t.nearest, tolerance);
+                let cam = &self.undistorter;
+                let near_defect = evidence::defect_mask(&self.defects, k.width, k.height, cam.source(), params.defect_radius_px);
+                let frame = evidence::FrameEvidence {
+                    track: &tracked.evidence,
+                    depth_info: observability::depth_information(
+                        k,
+                        &t.depth_m,
+                        self.config.tracking.depth_stride,
+                        params.depth_min_fraction,
+                    ),
+                    edges: &t.edges.edges,
+                    nearest: &t.nearest,
+                    repeated: &repeated,
+                    near_defect: &near_defect,
+                    median_depth_m: median_depth_m(&t.depth_m),
+                };
+                let found = evidence::evidence_sigma(k, &frame);
+                (log.evidence_sigma_px, log.evidence_edges) = (found.sigma_px, found.edges);
+                let limit = if self.unobservable { params.resume_sigma_px } else { params.max_sigma_px };
+                self.unobservable = !(found.sigma_px <= limit);
+                if self.unobservable {
+                    (log.lost, log.unobservable) = (true, true);
+                }
+            }
         }
         self.previous_edges = Some((EdgeCloud::new(k, &t.edges.edges, &t.depth_m), *camera_from_world));
     }
@@ -313,8 +362,9 @@ impl System for PiEatSlam {
     fn observe(&mut self, mut frame: Frame<'_>) -> Result<()> {
         let obs = self.observation(&mut frame)?;
         let mut log = FrameLog::new(frame.record, self.snapshot.map.len());
-        let pose = self.track(&obs, frame.record.timestamp_ns, &mut log)?;
-        self.log_observability(&obs, &pose, &mut log);
+        let tracked = self.track(&obs, frame.record.timestamp_ns, &mut log)?;
+        self.check_observability(&obs, &tracked, &mut log);
+        let pose = tracked.camera_from_world;
         let start = Instant::now();
         if self.wants_keyframe(frame.record.index, &obs, &pose, log.lost)? {
             self.insert_keyframe(&frame, &obs, &pose)?;

@@ -1,4 +1,4 @@
-//! # Observability of a tracked frame (issue 14, item 4): logged per frame, not yet acted on
+//! # Observability of a tracked frame (issue 14, item 4): logged per frame
 //!
 //! PI-EAT-SLAM's pose comes from edges and depth (Eq. 13). Two ways a frame can leave a
 //! direction of motion unconstrained while still reporting hundreds of GE-KLT inliers:
@@ -28,9 +28,10 @@
 //!   does not flag it: it says what the residuals determine, not whether they are right.
 //!
 //! A frame that is both depth-degenerate and edge-unrepeatable has a direction that nothing
-//! constrains (the shaded courtyard facade of `scenarios/thermal-depth-wide/`); today's lost
-//! rule (too few inliers) does not see it. These numbers are in `frames.csv` so that a rule
-//! can be measured before it is adopted.
+//! constrains (the shaded courtyard facade of `scenarios/thermal-depth-wide/`); the lost rule
+//! of too few inliers does not see it. [`super::evidence`] acts on it, with the pieces here:
+//! [`repeated_edges`] and [`depth_information`] (the depth term's information as the depth
+//! image's geometry, not its noise, supports it). These numbers are in `frames.csv`.
 
 use crate::frontend::ge_klt::NearestEdge;
 use crate::frontend::MIN_VALID_DEPTH_M;
@@ -110,7 +111,42 @@ pub fn edge_repeatability(
     nearest: &NearestEdge,
     tolerance_px: f64,
 ) -> Option<f64> {
-    let (mut inside, mut repeated) = (0usize, 0usize);
+    let found = found_again(k, previous, current_from_previous, edges, nearest, tolerance_px);
+    (found.inside > 0).then(|| found.repeated as f64 / found.inside as f64)
+}
+
+/// Which of the current frame's edges a previous frame's edge point lands on (within
+/// `tolerance_px`) once moved by `current_from_previous`: one flag per edge of `edges`.
+pub fn repeated_edges(
+    k: &Intrinsics,
+    previous: &EdgeCloud,
+    current_from_previous: &Pose,
+    edges: &[[usize; 2]],
+    nearest: &NearestEdge,
+    tolerance_px: f64,
+) -> Vec<bool> {
+    found_again(k, previous, current_from_previous, edges, nearest, tolerance_px).flags
+}
+
+/// What [`found_again`] counts.
+struct FoundAgain {
+    /// Previous points that project into the image.
+    inside: usize,
+    /// Of them, those within the tolerance of a current edge.
+    repeated: usize,
+    /// Per current edge: some previous point landed on it.
+    flags: Vec<bool>,
+}
+
+fn found_again(
+    k: &Intrinsics,
+    previous: &EdgeCloud,
+    current_from_previous: &Pose,
+    edges: &[[usize; 2]],
+    nearest: &NearestEdge,
+    tolerance_px: f64,
+) -> FoundAgain {
+    let mut found = FoundAgain { inside: 0, repeated: 0, flags: vec![false; edges.len()] };
     for p in &previous.points_in_camera {
         let q = current_from_previous * Point3::from(*p);
         if q.z <= f64::from(MIN_VALID_DEPTH_M) {
@@ -121,15 +157,16 @@ pub fn edge_repeatability(
         if x < 0.0 || y < 0.0 || x >= k.width as f64 || y >= k.height as f64 {
             continue;
         }
-        inside += 1;
+        found.inside += 1;
         if let Some(i) = nearest.at(x as usize, y as usize) {
             let [ex, ey] = edges[i];
             if (ex as f64 - u).hypot(ey as f64 - v) <= tolerance_px {
-                repeated += 1;
+                found.repeated += 1;
+                found.flags[i] = true;
             }
         }
     }
-    (inside > 0).then(|| repeated as f64 / inside as f64)
+    found
 }
 
 /// The depth image is averaged over blocks of this many pixels square before its normals are
@@ -164,14 +201,19 @@ fn block_points(k: &Intrinsics, depth_m: &[f32]) -> (Vec<Option<Vector3<f64>>>, 
     (blocks, bw, bh)
 }
 
-/// λ_min / λ_max of the mean n nᵀ of the depth image's surface normals: the cross products of
-/// central differences on the grid of `BLOCK_PX` block means (a difference longer than 20 % of
-/// the depth crosses a discontinuity and is skipped); 0 when fewer than 3 normals exist.
-pub fn depth_conditioning(k: &Intrinsics, depth_m: &[f32]) -> f64 {
+/// A surface normal of the depth image and the block mean it belongs to (camera frame).
+struct BlockNormal {
+    point_in_camera: Vector3<f64>,
+    normal_in_camera: Vector3<f64>,
+}
+
+/// The surface normals of the depth image: the cross products of central differences on the
+/// grid of `BLOCK_PX` block means (a difference longer than 20 % of the depth crosses a
+/// discontinuity and is skipped).
+fn block_normals(k: &Intrinsics, depth_m: &[f32]) -> Vec<BlockNormal> {
     let (blocks, bw, bh) = block_points(k, depth_m);
     let at = |x: usize, y: usize| blocks[y * bw + x];
-    let mut sum = Matrix3::zeros();
-    let mut count = 0usize;
+    let mut normals = Vec::new();
     for y in 1..bh.saturating_sub(1) {
         for x in 1..bw.saturating_sub(1) {
             let (Some(p), Some(left), Some(right), Some(up), Some(down)) =
@@ -186,22 +228,72 @@ pub fn depth_conditioning(k: &Intrinsics, depth_m: &[f32]) -> f64 {
             let n = a.cross(&b);
             let norm = n.norm();
             if norm > 0.0 {
-                let n = n / norm;
-                sum += n * n.transpose();
-                count += 1;
+                normals.push(BlockNormal { point_in_camera: p, normal_in_camera: n / norm });
             }
         }
     }
-    if count < 3 {
+    normals
+}
+
+/// The mean n nᵀ of block normals.
+fn normal_scatter(normals: &[BlockNormal]) -> Matrix3<f64> {
+    let sum: Matrix3<f64> = normals.iter().map(|b| b.normal_in_camera * b.normal_in_camera.transpose()).sum();
+    sum / normals.len().max(1) as f64
+}
+
+/// λ_min / λ_max of the mean n nᵀ of the depth image's surface normals ([`block_normals`]);
+/// 0 when fewer than 3 normals exist.
+pub fn depth_conditioning(k: &Intrinsics, depth_m: &[f32]) -> f64 {
+    let normals = block_normals(k, depth_m);
+    if normals.len() < 3 {
         return 0.0;
     }
-    let eigen = (sum / count as f64).symmetric_eigenvalues();
+    let eigen = normal_scatter(&normals).symmetric_eigenvalues();
     let (min, max) = (eigen.min(), eigen.max());
     if max > 0.0 {
         (min / max).max(0.0)
     } else {
         0.0
     }
+}
+
+/// The Fisher information of the point-to-plane depth term that the *geometry* of the depth
+/// image supports, for the evidence check ([`super::evidence`]): one residual per block
+/// normal ([`block_normals`]; weight: the tracker's samples per block, `depth_stride`, at
+/// [`DEPTH_SIGMA_M`](super::tracking::DEPTH_SIGMA_M)), each normal projected onto the directions
+/// that at least `min_fraction` of λ_max of the normals' mean n nᵀ point along. The tracker's
+/// own depth information comes from the map's per-pixel normals, which inherit the depth
+/// noise: on a single wall their random tilts formally fix the motion along it to a
+/// millimetre. Here a wall leaves that motion free, as it is.
+pub fn depth_information(k: &Intrinsics, depth_m: &[f32], depth_stride: usize, min_fraction: f64) -> Matrix6<f64> {
+    let normals = block_normals(k, depth_m);
+    let mut info = Matrix6::zeros();
+    if normals.len() < 3 {
+        return info;
+    }
+    let eigen = normal_scatter(&normals).symmetric_eigen();
+    let max = eigen.eigenvalues.max();
+    let mut projector = Matrix3::zeros();
+    for (i, &value) in eigen.eigenvalues.iter().enumerate() {
+        if value >= min_fraction * max && value > 0.0 {
+            let v = eigen.eigenvectors.column(i).into_owned();
+            projector += v * v.transpose();
+        }
+    }
+    let samples = (BLOCK_PX as f64 / depth_stride.max(1) as f64).powi(2).max(1.0);
+    let weight = samples / (super::tracking::DEPTH_SIGMA_M * super::tracking::DEPTH_SIGMA_M);
+    for b in &normals {
+        let n = projector * b.normal_in_camera;
+        let norm = n.norm();
+        if norm < 1e-9 {
+            continue;
+        }
+        let n = n / norm;
+        let rot = b.point_in_camera.cross(&n);
+        let j = nalgebra::Vector6::new(n.x, n.y, n.z, rot.x, rot.y, rot.z);
+        info += weight * j * j.transpose();
+    }
+    info
 }
 
 #[cfg(test)]
@@ -270,6 +362,38 @@ mod tests {
         let conditioning = depth_conditioning(&k, &room);
         assert!(conditioning > 0.05, "{conditioning}");
         assert_eq!(depth_conditioning(&k, &vec![f32::NAN; 80 * 60]), 0.0);
+    }
+
+    /// The weakest translation direction of an information and its σ, m.
+    fn weakest(info: &Matrix6<f64>) -> (Vector3<f64>, f64) {
+        let cov = (info + Matrix6::identity() * 1e-12 * info.trace()).try_inverse().unwrap();
+        let e = cov.fixed_view::<3, 3>(0, 0).into_owned().symmetric_eigen();
+        let i = e.eigenvalues.imax();
+        (e.eigenvectors.column(i).into_owned(), e.eigenvalues[i].sqrt())
+    }
+
+    #[test]
+    fn depth_information_leaves_a_walls_in_plane_motion_free_even_when_noisy() {
+        let k = Intrinsics { fx: 100.0, fy: 100.0, cx: 80.0, cy: 60.0, width: 160, height: 120 };
+        // A wall with a floor below (a third of the view), depth noise of ±2 % (hash dither):
+        // x, along both, is free.
+        let floor = (Vector3::new(0.0, 0.8, 0.6), 2.5);
+        let mut depth = depth_of(&k, &[(Vector3::new(0.0, 0.0, 1.0), 3.0), floor]);
+        for (i, d) in depth.iter_mut().enumerate() {
+            let h = ((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
+            *d *= 1.0 + 0.04 * h;
+        }
+        let (direction, sigma) = weakest(&depth_information(&k, &depth, 4, 0.01));
+        assert!(direction.x.abs() > 0.99 && sigma > 10.0, "{direction:?} {sigma}");
+        // Without the projection (every direction kept) the noise normals fix it formally, to
+        // centimetres.
+        let (_, formal) = weakest(&depth_information(&k, &depth, 4, 0.0));
+        assert!(formal < 0.01 * sigma && formal < 0.5, "{formal} vs {sigma}");
+        // Two walls and a floor: every direction fixed to a few millimetres.
+        let plane = |x: f64, y: f64, z: f64, d: f64| (Vector3::new(x, y, z).normalize(), d);
+        let room = depth_of(&k, &[plane(1.0, 0.0, 1.0, 2.0), plane(-1.0, 0.0, 1.0, 2.0), plane(0.0, 1.0, 1.0, 1.5)]);
+        let (_, fixed) = weakest(&depth_information(&k, &room, 4, 0.01));
+        assert!(fixed < 5e-3, "{fixed}");
     }
 
     #[test]

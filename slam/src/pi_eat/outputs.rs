@@ -52,6 +52,14 @@ pub struct FrameLog {
     pub translation_sigma_m: f64,
     /// … and rotation standard deviation, degrees.
     pub rotation_sigma_deg: f64,
+    /// Image motion of one σ along the weakest direction that the frame's evidence (depth,
+    /// repeated edges away from the sensor's defects) determines, px ([`super::evidence`];
+    /// NaN where not computed: the first frame, a lost one, the check off).
+    pub evidence_sigma_px: f64,
+    /// Edge residuals counted as evidence.
+    pub evidence_edges: usize,
+    /// Lost because the evidence leaves a direction free (`evidence.max_sigma_px`).
+    pub unobservable: bool,
     /// Time of tracking's stages (every attempt).
     pub track_timing: TrackTiming,
     /// Became a keyframe.
@@ -81,6 +89,9 @@ impl FrameLog {
             edge_repeatability: f64::NAN,
             translation_sigma_m: f64::INFINITY,
             rotation_sigma_deg: f64::INFINITY,
+            evidence_sigma_px: f64::NAN,
+            evidence_edges: 0,
+            unobservable: false,
             first_inliers: 0,
             track_timing: TrackTiming::default(),
             keyframe: false,

@@ -13,6 +13,7 @@
 //! rejected solve first searches hypotheses around the prediction, coarse to fine, before
 //! the previous pose and the keyframes are tried.
 
+use super::evidence::TrackEvidence;
 use super::gaps;
 use super::observability::PoseSigma;
 use super::outputs::FrameLog;
@@ -43,8 +44,15 @@ pub(crate) struct Starts<'a> {
     pub window: &'a [Arc<Keyframe>],
 }
 
-/// Tracks one frame against `snapshot`, filling the tracking fields of `log`; returns its
-/// camera_from_world. A rasterizer error (a GPU device failing) rejects the attempt it
+/// What [`track_frame`] found.
+pub(crate) struct Tracked {
+    /// The frame's camera_from_world (the previous frame's when it is lost).
+    pub camera_from_world: Pose,
+    /// The accepted solve's residuals (none when the frame is lost).
+    pub evidence: TrackEvidence,
+}
+
+/// Tracks one frame against `snapshot`, filling the tracking fields of `log`. A rasterizer error (a GPU device failing) rejects the attempt it
 /// happened in and is returned once the frame's search ends.
 pub(crate) fn track_frame(
     snapshot: &Snapshot,
@@ -53,29 +61,29 @@ pub(crate) fn track_frame(
     starts: &Starts,
     config: &PiEatConfig,
     log: &mut FrameLog,
-) -> Result<Pose> {
+) -> Result<Tracked> {
     let (map, renderer) = (snapshot.map.as_ref(), &snapshot.renderer);
     let Starts { prediction, previous, moving, jump_scale, search, window } = *starts;
     let spent = std::cell::Cell::new(TrackTiming::default());
     let error: RefCell<Option<SlamError>> = RefCell::new(None);
     let failed = |e: SlamError| {
         error.borrow_mut().get_or_insert(e);
-        (*prediction, 0, 0.0, true, 0, PoseSigma::UNDETERMINED)
+        (*prediction, 0, 0.0, true, 0, PoseSigma::UNDETERMINED, TrackEvidence::default())
     };
     let attempt = |initial: &Pose| -> Attempt {
-        let (pose, inliers, loss, lost, depth_residuals, sigma) = if config.ablation.ge_klt {
+        let (pose, inliers, loss, lost, depth_residuals, sigma, evidence) = if config.ablation.ge_klt {
             match track(map, renderer, view, &obs.tracking, initial, &config.tracking, &config.ge_klt) {
                 Ok(r) => {
                     let mut s = spent.get();
                     s += r.timing;
                     spent.set(s);
-                    (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals, r.sigma)
+                    (r.camera_from_world, r.inliers, r.ge_klt_loss, r.lost, r.depth_residuals, r.sigma, r.evidence)
                 }
                 Err(e) => failed(e),
             }
         } else {
             match track_photometric(map, renderer, view, &obs.target, &obs.tracking.depth_m, initial, &config.photometric) {
-                Ok(r) => (r.camera_from_world, r.pixels, 0.0, r.lost, 0, PoseSigma::NOT_COMPUTED),
+                Ok(r) => (r.camera_from_world, r.pixels, 0.0, r.lost, 0, PoseSigma::NOT_COMPUTED, TrackEvidence::default()),
                 Err(e) => failed(e),
             }
         };
@@ -86,7 +94,7 @@ pub(crate) fn track_frame(
             false => 5.0,
         };
         let diverged = !(jump[0] <= allowance * config.tracking.max_jump_m && jump[1] <= allowance * config.tracking.max_jump_deg);
-        Attempt { pose, inliers, loss, depth_residuals, rejected: lost || diverged, jump, sigma }
+        Attempt { pose, inliers, loss, depth_residuals, rejected: lost || diverged, jump, sigma, evidence }
     };
     let first = attempt(prediction);
     [log.first_jump_m, log.first_jump_deg] = first.jump;
@@ -106,7 +114,10 @@ pub(crate) fn track_frame(
                 result = b;
                 log.relocalised = true;
             }
-            None => result.pose = *previous,
+            None => {
+                result.pose = *previous;
+                result.evidence = TrackEvidence::default();
+            }
         }
     }
     log.track_timing = spent.get();
@@ -117,7 +128,7 @@ pub(crate) fn track_frame(
     [log.translation_sigma_m, log.rotation_sigma_deg] = [result.sigma.translation_m, result.sigma.rotation_deg];
     match error.into_inner() {
         Some(e) => Err(e),
-        None => Ok(result.pose),
+        None => Ok(Tracked { camera_from_world: result.pose, evidence: result.evidence }),
     }
 }
 
@@ -200,4 +211,6 @@ struct Attempt {
     jump: [f64; 2],
     /// How well the residuals determine the pose.
     sigma: PoseSigma,
+    /// The residuals as Fisher information.
+    evidence: TrackEvidence,
 }

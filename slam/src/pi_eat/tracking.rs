@@ -36,6 +36,7 @@
 //! 2 px (the border of the mapped region is no scene edge), and a rendered edge point takes
 //! the nearest opaque depth within 2 px (an occluding contour belongs to the nearer surface).
 
+use super::evidence::{EdgeRow, TrackEvidence};
 use super::observability::{pose_sigma, PoseSigma};
 use crate::error::Result;
 use crate::frontend::ge_klt::{ge_klt_loss, match_edges, EdgeImage, EdgeMatch, GeKltParams, MatchStats, NearestEdge};
@@ -216,6 +217,9 @@ pub struct TrackResult {
     pub lost: bool,
     /// How well the last solve's residuals determine the pose.
     pub sigma: PoseSigma,
+    /// The last solve's residuals as Fisher information, for the evidence check of
+    /// [`super::evidence`].
+    pub evidence: TrackEvidence,
     /// Time per stage.
     pub timing: TrackTiming,
 }
@@ -336,6 +340,8 @@ struct Normal {
     /// ([`EDGE_SIGMA_PX`], [`DEPTH_SIGMA_M`]; Huber weights on the edges), unscaled by λ and
     /// the counts, for [`observability::pose_sigma`](super::observability::pose_sigma).
     info: Matrix6<f64>,
+    /// The edge residuals' rows of `info`, one per residual (edges only).
+    rows: Vec<EdgeRow>,
 }
 
 /// The nominal noise of an edge residual in the pose's Fisher information, px.
@@ -383,7 +389,10 @@ fn edge_normal(view: &View, points: &[Option<Point3<f64>>], matches: &[EdgeMatch
         let huber = if norm <= params.huber_px { 1.0 } else { params.huber_px / norm };
         for (d, res) in rows {
             let rot = p.coords.cross(&d);
-            n.add(&Vector6::new(d.x, d.y, d.z, rot.x, rot.y, rot.z), res, huber * scale, huber / (EDGE_SIGMA_PX * EDGE_SIGMA_PX));
+            let jacobian = Vector6::new(d.x, d.y, d.z, rot.x, rot.y, rot.z);
+            let info_weight = huber / (EDGE_SIGMA_PX * EDGE_SIGMA_PX);
+            n.add(&jacobian, res, huber * scale, info_weight);
+            n.rows.push(EdgeRow { observed_px: m.observed, jacobian, info_weight });
         }
     }
     n
@@ -466,6 +475,7 @@ pub fn track(
         depth_residuals: 0,
         lost: true,
         sigma: PoseSigma::UNDETERMINED,
+        evidence: TrackEvidence::default(),
         timing: TrackTiming::default(),
     };
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
@@ -499,6 +509,7 @@ pub fn track(
             let depth = depth_normal(&view0, &pose, &mut surf, &frame.depth_points_in_camera, params);
             count = depth.count;
             info = edges.info + depth.info;
+            result.evidence = TrackEvidence { edge_rows: edges.rows };
             let h = edges.h + depth.h + Matrix6::identity() * 1e-9;
             let g = edges.g + depth.g;
             let Some(mut delta) = h.cholesky().map(|c| -c.solve(&g)) else { break };
