@@ -40,14 +40,14 @@ pub struct EvidenceParams {
     /// A tracked frame whose evidence leaves more than this many pixels of image motion at one
     /// σ is lost (0: the check is off). 1: the evidence must pin the weakest direction to a
     /// pixel at the edges' nominal 1 px noise. Measured on the generalisation suite's tune half
-    /// (BENCHMARKS.md, issue 14, eighth pass): every frame of the ten tune scenarios that track
-    /// stays at or below 0.58 px (the blank room; the others 0.11–0.38), the shaded facade's at
-    /// or above 0.99.
+    /// (BENCHMARKS.md, issue 14, eighth pass; seeds 11–13): every frame of the 30 trials that
+    /// track stays at or below 0.59 px (the blank room; the others at most 0.40), the shaded
+    /// facade's frames lie at 0.62–45 px (medians 3.3–5.8).
     pub max_sigma_px: f64,
     /// Once lost this way, frames stay lost until their evidence is below this, px
     /// (hysteresis: a drifted estimate whose evidence hovers at the limit is not taken back
-    /// for a frame and dropped again). 0.5: the shaded facade never gets there, the blank room
-    /// is there on 98 % of its frames.
+    /// for a frame and dropped again). 0.5: no shaded-facade frame gets there, 99–100 % of the
+    /// blank room's are there.
     pub resume_sigma_px: f64,
     /// An edge repeats when a previous edge point lands within this of it, px.
     pub repeat_tolerance_px: f64,
