@@ -18,7 +18,7 @@
 //! residuals, one per observed edge pixel, whose observed edge pixel is (a) more than
 //! `defect_radius_px` from a [`PersistentDefects`] pixel (mapped through the undistortion) and
 //! (b) *found again*: some edge point of the previous frame, moved by the estimated relative
-//! motion, lands within `repeat_tolerance_px` of it ([`super::observability::repeated_edges`];
+//! motion, lands within `repeat_tolerance_px` of it ([`super::observability::repeats`];
 //! noise edges repeat only by chance). Its inverse, the pose covariance, is turned into image
 //! motion: the largest standard deviation of the projected motion of a point at the median
 //! depth, at the image centre or near a corner ([`EvidenceSigma::sigma_px`]). A frame above

@@ -213,12 +213,11 @@ impl PiEatSlam {
         log.depth_conditioning = observability::depth_conditioning(k, &t.depth_m);
         if let Some((cloud, previous)) = &self.previous_edges {
             let current_from_previous = camera_from_world * previous.inverse();
-            log.edge_repeatability =
-                observability::edge_repeatability(k, cloud, &current_from_previous, &t.edges.edges, &t.nearest, 1.0).unwrap_or(f64::NAN);
             let params = self.config.evidence;
+            let tolerance = params.repeat_tolerance_px;
+            let repeats = observability::repeats(k, cloud, &current_from_previous, &t.edges.edges, &t.nearest, tolerance);
+            log.edge_repeatability = repeats.share().unwrap_or(f64::NAN);
             if self.evidence_check() && !log.lost && !self.poses.is_empty() {
-                let tolerance = params.repeat_tolerance_px;
-                let repeated = observability::repeated_edges(k, cloud, &current_from_previous, &t.edges.edges, &t.nearest, tolerance);
                 let cam = &self.undistorter;
                 let near_defect = evidence::defect_mask(&self.defects, k.width, k.height, cam.source(), params.defect_radius_px);
                 let frame = evidence::FrameEvidence {
@@ -231,7 +230,7 @@ impl PiEatSlam {
                     ),
                     edges: &t.edges.edges,
                     nearest: &t.nearest,
-                    repeated: &repeated,
+                    repeated: &repeats.flags,
                     near_defect: &near_defect,
                     median_depth_m: median_depth_m(&t.depth_m),
                 };

@@ -11,7 +11,7 @@
 //!   means, independent of the map): 0 for one plane or two, 1 for three orthogonal planes
 //!   seen equally.
 //! - **Edges that do not repeat.** CLAHE turns the temporal noise of a low-contrast view into
-//!   edges; they move with nothing. [`edge_repeatability`] warps the previous frame's edge
+//!   edges; they move with nothing. [`repeats`] warps the previous frame's edge
 //!   pixels (with their depth) by the estimated relative motion into this frame and counts the
 //!   share that lands within `tolerance_px` of one of this frame's edges: near 1 for scene
 //!   edges under a correct estimate, the edge density's chance level (≈ 9 × density for 1 px)
@@ -30,7 +30,7 @@
 //! A frame that is both depth-degenerate and edge-unrepeatable has a direction that nothing
 //! constrains (the shaded courtyard facade of `scenarios/thermal-depth-wide/`); the lost rule
 //! of too few inliers does not see it. [`super::evidence`] acts on it, with the pieces here:
-//! [`repeated_edges`] and [`depth_information`] (the depth term's information as the depth
+//! [`repeats`] and [`depth_information`] (the depth term's information as the depth
 //! image's geometry, not its noise, supports it). These numbers are in `frames.csv`.
 
 use crate::frontend::ge_klt::NearestEdge;
@@ -100,53 +100,37 @@ impl EdgeCloud {
     }
 }
 
-/// The share of `previous`'s edge points that, moved by `current_from_previous` and projected,
-/// fall within `tolerance_px` of an edge of the current frame (`edges`, `nearest`); `None`
-/// when none projects into the image.
-pub fn edge_repeatability(
-    k: &Intrinsics,
-    previous: &EdgeCloud,
-    current_from_previous: &Pose,
-    edges: &[[usize; 2]],
-    nearest: &NearestEdge,
-    tolerance_px: f64,
-) -> Option<f64> {
-    let found = found_again(k, previous, current_from_previous, edges, nearest, tolerance_px);
-    (found.inside > 0).then(|| found.repeated as f64 / found.inside as f64)
-}
-
-/// Which of the current frame's edges a previous frame's edge point lands on (within
-/// `tolerance_px`) once moved by `current_from_previous`: one flag per edge of `edges`.
-pub fn repeated_edges(
-    k: &Intrinsics,
-    previous: &EdgeCloud,
-    current_from_previous: &Pose,
-    edges: &[[usize; 2]],
-    nearest: &NearestEdge,
-    tolerance_px: f64,
-) -> Vec<bool> {
-    found_again(k, previous, current_from_previous, edges, nearest, tolerance_px).flags
-}
-
-/// What [`found_again`] counts.
-struct FoundAgain {
+/// Which of the current frame's edges a previous frame's edge point lands on once moved by the
+/// estimated relative motion ([`repeats`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Repeats {
     /// Previous points that project into the image.
-    inside: usize,
+    pub inside: usize,
     /// Of them, those within the tolerance of a current edge.
-    repeated: usize,
+    pub repeated: usize,
     /// Per current edge: some previous point landed on it.
-    flags: Vec<bool>,
+    pub flags: Vec<bool>,
 }
 
-fn found_again(
+impl Repeats {
+    /// The edge repeatability: the share of the previous points that land on an edge; `None`
+    /// when none projects into the image.
+    pub fn share(&self) -> Option<f64> {
+        (self.inside > 0).then(|| self.repeated as f64 / self.inside as f64)
+    }
+}
+
+/// `previous`'s edge points moved by `current_from_previous` and projected, matched to the
+/// current frame's edges (`edges`, `nearest`) within `tolerance_px`.
+pub fn repeats(
     k: &Intrinsics,
     previous: &EdgeCloud,
     current_from_previous: &Pose,
     edges: &[[usize; 2]],
     nearest: &NearestEdge,
     tolerance_px: f64,
-) -> FoundAgain {
-    let mut found = FoundAgain { inside: 0, repeated: 0, flags: vec![false; edges.len()] };
+) -> Repeats {
+    let mut found = Repeats { inside: 0, repeated: 0, flags: vec![false; edges.len()] };
     for p in &previous.points_in_camera {
         let q = current_from_previous * Point3::from(*p);
         if q.z <= f64::from(MIN_VALID_DEPTH_M) {
@@ -241,8 +225,9 @@ fn normal_scatter(normals: &[BlockNormal]) -> Matrix3<f64> {
     sum / normals.len().max(1) as f64
 }
 
-/// λ_min / λ_max of the mean n nᵀ of the depth image's surface normals ([`block_normals`]);
-/// 0 when fewer than 3 normals exist.
+/// λ_min / λ_max of the mean n nᵀ of the depth image's surface normals (the cross products of
+/// central differences on the grid of `BLOCK_PX` block means; a difference longer than 20 % of
+/// the depth crosses a discontinuity and is skipped); 0 when fewer than 3 normals exist.
 pub fn depth_conditioning(k: &Intrinsics, depth_m: &[f32]) -> f64 {
     let normals = block_normals(k, depth_m);
     if normals.len() < 3 {
@@ -259,7 +244,7 @@ pub fn depth_conditioning(k: &Intrinsics, depth_m: &[f32]) -> f64 {
 
 /// The Fisher information of the point-to-plane depth term that the *geometry* of the depth
 /// image supports, for the evidence check ([`super::evidence`]): one residual per block
-/// normal ([`block_normals`]; weight: the tracker's samples per block, `depth_stride`, at
+/// normal (those of [`depth_conditioning`]; weight: the tracker's samples per block, `depth_stride`, at
 /// [`DEPTH_SIGMA_M`](super::tracking::DEPTH_SIGMA_M)), each normal projected onto the directions
 /// that at least `min_fraction` of λ_max of the normals' mean n nᵀ point along. The tracker's
 /// own depth information comes from the map's per-pixel normals, which inherit the depth
@@ -407,10 +392,10 @@ mod tests {
         let shift = Pose::translation(0.05, 0.0, 0.0);
         let moved: Vec<[usize; 2]> = square.iter().map(|&[x, y]| [((x as f64) + 2.5).round() as usize, y]).collect();
         let nearest = NearestEdge::new(80, 60, &moved);
-        let same = edge_repeatability(&k, &cloud, &shift, &moved, &nearest, 1.0).unwrap();
+        let same = repeats(&k, &cloud, &shift, &moved, &nearest, 1.0).share().unwrap();
         assert!(same > 0.95, "{same}");
         // Under a wrong estimate (no motion) the vertical sides still match within 1 px only by chance.
-        let wrong = edge_repeatability(&k, &cloud, &Pose::identity(), &moved, &nearest, 1.0).unwrap();
+        let wrong = repeats(&k, &cloud, &Pose::identity(), &moved, &nearest, 1.0).share().unwrap();
         assert!(wrong < 0.6, "{wrong}");
         // Edges unrelated to the previous ones: a sparse random set.
         let mut state = 12345u64;
@@ -421,10 +406,10 @@ mod tests {
             })
             .collect();
         let nearest = NearestEdge::new(80, 60, &random);
-        let chance = edge_repeatability(&k, &cloud, &shift, &random, &nearest, 1.0).unwrap();
+        let chance = repeats(&k, &cloud, &shift, &random, &nearest, 1.0).share().unwrap();
         assert!(chance < 0.2, "{chance}");
         // Nothing projects into the image: no figure.
         let away = Pose::translation(0.0, 0.0, -5.0);
-        assert_eq!(edge_repeatability(&k, &cloud, &away, &moved, &nearest, 1.0), None);
+        assert_eq!(repeats(&k, &cloud, &away, &moved, &nearest, 1.0).share(), None);
     }
 }

@@ -43,8 +43,9 @@ pub struct FrameLog {
     pub canny_high: f64,
     /// λ_min / λ_max of the observed depth's mean n nᵀ (`observability::depth_conditioning`).
     pub depth_conditioning: f64,
-    /// Share of the previous frame's edges found again under the estimated motion
-    /// (`observability::edge_repeatability`; NaN on the first frame).
+    /// Share of the previous frame's edges found again under the estimated motion, within
+    /// `evidence.repeat_tolerance_px` (1 px by default; `observability::repeats`; NaN on the
+    /// first frame).
     pub edge_repeatability: f64,
     /// The tracked pose's largest position standard deviation, m
     /// ([`super::observability::pose_sigma`]; infinite when nothing was solved, NaN for the
