@@ -158,17 +158,24 @@ pub fn repeats(
 /// normals of nearby pixels noise, and noise normals make any view look well conditioned.
 const BLOCK_PX: usize = 8;
 
+/// The block size at this image width: `BLOCK_PX` at 320 px and wider, proportionally smaller
+/// below (at least 2), so that a 160- or 80-pixel-wide image still has a grid of normals.
+fn block_px(k: &Intrinsics) -> usize {
+    (BLOCK_PX * k.width / 320).clamp(2, BLOCK_PX)
+}
+
 /// The mean back-projected point of each `BLOCK_PX` block whose pixels all have depth (row
 /// major, `None` elsewhere), and the block grid's size.
 fn block_points(k: &Intrinsics, depth_m: &[f32]) -> (Vec<Option<Vector3<f64>>>, usize, usize) {
-    let (bw, bh) = (k.width / BLOCK_PX, k.height / BLOCK_PX);
+    let block = block_px(k);
+    let (bw, bh) = (k.width / block, k.height / block);
     let mut blocks = vec![None; bw * bh];
     for by in 0..bh {
         for bx in 0..bw {
             let mut sum = Vector3::zeros();
             let mut complete = true;
-            'pixels: for y in by * BLOCK_PX..(by + 1) * BLOCK_PX {
-                for x in bx * BLOCK_PX..(bx + 1) * BLOCK_PX {
+            'pixels: for y in by * block..(by + 1) * block {
+                for x in bx * block..(bx + 1) * block {
                     let d = depth_m.get(y * k.width + x).copied().unwrap_or(f32::NAN);
                     if !(d > MIN_VALID_DEPTH_M) {
                         complete = false;
@@ -178,7 +185,7 @@ fn block_points(k: &Intrinsics, depth_m: &[f32]) -> (Vec<Option<Vector3<f64>>>, 
                 }
             }
             if complete {
-                blocks[by * bw + bx] = Some(sum / (BLOCK_PX * BLOCK_PX) as f64);
+                blocks[by * bw + bx] = Some(sum / (block * block) as f64);
             }
         }
     }
@@ -265,7 +272,7 @@ pub fn depth_information(k: &Intrinsics, depth_m: &[f32], depth_stride: usize, m
             projector += v * v.transpose();
         }
     }
-    let samples = (BLOCK_PX as f64 / depth_stride.max(1) as f64).powi(2).max(1.0);
+    let samples = (block_px(k) as f64 / depth_stride.max(1) as f64).powi(2).max(1.0);
     let weight = samples / (super::tracking::DEPTH_SIGMA_M * super::tracking::DEPTH_SIGMA_M);
     for b in &normals {
         let n = projector * b.normal_in_camera;
