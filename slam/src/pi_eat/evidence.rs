@@ -170,12 +170,7 @@ pub fn evidence_sigma(k: &Intrinsics, frame: &FrameEvidence) -> EvidenceSigma {
 /// image centre or at one of four points near its corners (10 % in from the border; a roll
 /// about the optical axis moves the corners, not the centre).
 fn sigma_px(k: &Intrinsics, info: &Matrix6<f64>, median_depth_m: f64) -> f64 {
-    let trace = info.trace();
-    if !(trace > 0.0) {
-        return f64::INFINITY;
-    }
-    // The ridge of `observability::pose_sigma`: finite, yet a free direction comes out metres wide.
-    let Some(covariance) = (info + Matrix6::identity() * 1e-12 * trace).try_inverse() else { return f64::INFINITY };
+    let Some(covariance) = super::observability::covariance(info) else { return f64::INFINITY };
     let (w, h) = (k.width as f64, k.height as f64);
     let z = median_depth_m.max(1e-3);
     [(0.5, 0.5), (0.1, 0.1), (0.9, 0.1), (0.1, 0.9), (0.9, 0.9)]

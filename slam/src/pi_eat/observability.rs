@@ -61,18 +61,23 @@ impl PoseSigma {
 /// camera's displacement with the sign flipped; φ: rotation about the camera centre). A
 /// singular information gives infinity.
 pub fn pose_sigma(info: &Matrix6<f64>) -> PoseSigma {
-    // A ridge 1e-12 of the trace keeps the inverse finite in floating point without hiding a
-    // free direction: on real frames (trace 1e6–1e9) that one comes out 30 m wide or more.
-    let trace = info.trace();
-    if !(trace > 0.0) {
-        return PoseSigma::UNDETERMINED;
-    }
-    let Some(covariance) = (info + Matrix6::identity() * 1e-12 * trace).try_inverse() else { return PoseSigma::UNDETERMINED };
+    let Some(covariance) = covariance(info) else { return PoseSigma::UNDETERMINED };
     let largest = |block: Matrix3<f64>| block.symmetric_eigenvalues().max().max(0.0).sqrt();
     PoseSigma {
         translation_m: largest(covariance.fixed_view::<3, 3>(0, 0).into_owned()),
         rotation_deg: largest(covariance.fixed_view::<3, 3>(3, 3).into_owned()).to_degrees(),
     }
+}
+
+/// The covariance of a Fisher information, `None` where it has none (zero trace, singular).
+/// A ridge 1e-12 of the trace keeps the inverse finite in floating point without hiding a free
+/// direction: on real frames (trace 1e6–1e9) that one comes out 30 m wide or more.
+pub fn covariance(info: &Matrix6<f64>) -> Option<Matrix6<f64>> {
+    let trace = info.trace();
+    if !(trace > 0.0) {
+        return None;
+    }
+    (info + Matrix6::identity() * 1e-12 * trace).try_inverse()
 }
 
 /// A frame's edge pixels with valid depth, back-projected into its camera frame.
