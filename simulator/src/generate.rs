@@ -14,7 +14,7 @@ use crate::imu::ImuSimulation;
 use crate::radiometry::BandRadiance;
 use crate::scenario::{LoadedScenario, Scenario};
 use crate::scene::Scene;
-use crate::thermal_camera::{CollectedFrame, ThermalCamera};
+use crate::thermal_camera::{CollectedFrame, ThermalCamera, MAX_PENDING};
 use crate::trajectory::Trajectory;
 use isotherm_sequence::bag::{BagWriter, StaticTransform};
 use isotherm_sequence::calibration::pose_to_matrix;
@@ -354,12 +354,13 @@ fn camera_loop(
     let (w, h) = (camera.rig.camera.width, camera.rig.camera.height);
     let dropped = crate::dropouts::dropped_frames(n_frames, scenario.camera.drop_fraction, scenario.seed);
     let (mut frames, mut depth_frames, mut gt_poses) = (Vec::with_capacity(n_frames), Vec::new(), Vec::with_capacity(n_frames));
-    // Submit 0; then submit k + 1, collect k, write k: on the GPU backend the device renders
-    // frame k + 1 while this thread finishes and writes frame k (on the CPU backend `submit`
+    // Submit 0 and 1; then submit k + 2, collect k, write k: on the GPU backend frame k is
+    // finished while k + 2 is planned and the device renders k + 1 (on the CPU backend `submit`
     // only steps the shutter controller and `collect` does the work; the outputs are the same).
     let want_sharp = scenario.output.ground_truth_images;
-    if n_frames > 0 {
-        camera.submit(0, want_sharp)?;
+    let ahead = MAX_PENDING - 1;
+    for k in 0..ahead.min(n_frames) {
+        camera.submit(k, want_sharp)?;
     }
     for (k, &is_dropped) in dropped.iter().enumerate() {
         // A dropped frame is simulated in full (every stateful model and random stream runs
@@ -367,8 +368,8 @@ fn camera_loop(
         // are not written. The depth sensor is a device of its own and still delivers.
         let delivered = !is_dropped;
         let started = std::time::Instant::now();
-        if k + 1 < n_frames {
-            camera.submit(k + 1, want_sharp)?;
+        if k + ahead < n_frames {
+            camera.submit(k + ahead, want_sharp)?;
         }
         let collected = camera.collect()?;
         let submitted = std::time::Instant::now();

@@ -29,6 +29,7 @@ pub mod rng;
 pub mod rolling_shutter;
 pub mod scenario;
 pub mod scene;
+pub mod sensor_chain;
 pub mod spline;
 pub mod temporal_sampling;
 pub mod thermal_camera;

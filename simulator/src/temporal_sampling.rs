@@ -20,7 +20,9 @@
 //!   bit the former render-by-render one.
 
 use crate::camera::{PinholeRadtan, RayTable};
-use crate::microbolometer::MicrobolometerConfig;
+use crate::microbolometer::{step_time, MicrobolometerConfig, Sampling};
+use crate::rolling_shutter::Readout;
+use crate::thermal_camera::CameraRig;
 use crate::trajectory::Trajectory;
 use isotherm_sequence::Pose;
 use nalgebra::{Matrix3, Vector3};
@@ -179,6 +181,53 @@ pub fn per_pixel_steps(inputs: &PlanInputs, t0_s: f64, t1_s: f64, global: usize)
         }
     }
     steps
+}
+
+/// One interval's temporal sampling.
+pub struct SamplingPlan {
+    /// Renders of the global (fine) grid.
+    pub global: usize,
+    /// Each pixel's steps.
+    pub steps: Vec<u32>,
+    /// Grid times, the first the focal plane's current time.
+    pub times: Vec<f64>,
+    /// Poses at `times` (the first at the readout start).
+    pub poses: Vec<Pose>,
+}
+
+/// What the camera knows when it plans an interval.
+pub struct PlanState<'a> {
+    /// The last depth frame (None: none yet, the global count everywhere).
+    pub last_depth: Option<&'a DepthSnapshot>,
+    /// Nearest depth of the last frame, m (the global bound's).
+    pub min_depth_m: f64,
+    /// The focal plane's time when the interval starts (the previous interval's end), s.
+    pub plane_time_s: f64,
+}
+
+/// The sampling plan of the interval from `readout`'s start to `t_next`: the global grid and
+/// each pixel's steps (per-pixel where the last depth frame allows it). A pure function of its
+/// inputs, so the camera may run it while it finishes an earlier frame.
+pub fn plan_interval(rig: &CameraRig, config: &MicrobolometerConfig, state: &PlanState, readout: &Readout, t_next: f64) -> SamplingPlan {
+    let camera = &rig.camera;
+    let t_k = readout.first_row_s;
+    let focal_px = camera.intrinsics[0].max(camera.intrinsics[1]);
+    let half_diagonal_px = 0.5 * ((camera.width * camera.width + camera.height * camera.height) as f64).sqrt();
+    let global = samples_for_interval(config, rig.trajectory, t_k, t_next, focal_px, half_diagonal_px, state.min_depth_m);
+    let steps = match (state.last_depth, config.sampling) {
+        (Some(snapshot), Sampling::PerPixel) => {
+            let moving_bounds = rig.renderer.scene.moving_bounds(snapshot.time_s, t_next);
+            let inputs =
+                PlanInputs { config, camera, rays: &rig.rays, trajectory: rig.trajectory, snapshot, moving_bounds: &moving_bounds };
+            per_pixel_steps(&inputs, t_k, t_next, global)
+        }
+        _ => vec![global as u32; camera.width * camera.height],
+    };
+    let n = global as u32;
+    let mut times: Vec<f64> = (1..=n).map(|j| step_time(t_k, t_next, j, n)).collect();
+    times.insert(0, state.plane_time_s);
+    let poses: Vec<Pose> = std::iter::once(rig.trajectory.pose(t_k)).chain(times[1..].iter().map(|&t| rig.trajectory.pose(t))).collect();
+    SamplingPlan { global, steps, times, poses }
 }
 
 /// Where a world box appears over the interval.

@@ -8,15 +8,16 @@ use crate::camera::{PinholeRadtan, RayTable};
 use crate::error::{Result, SimError};
 use crate::fpn::FixedPatternNoise;
 use crate::gpu::{GpuCamera, IntervalPlan, ShutterSpan};
-use crate::microbolometer::{step_time, FocalPlane, Incident, IncidentSource, Sampling};
-use crate::noise::{PixelDefect, TemporalNoise};
+use crate::microbolometer::{FocalPlane, Incident, IncidentSource};
+use crate::noise::TemporalNoise;
 use crate::nuc::{NucController, NucEvent, SensorTemperature};
 use crate::radiometry::BandRadiance;
 use crate::render::{RenderBackend, Renderer};
 use crate::rolling_shutter::Readout;
 use crate::scenario::CameraConfig;
 use crate::scene::Scene;
-use crate::temporal_sampling::{per_pixel_steps, samples_for_interval, DepthSnapshot, PlanInputs};
+use crate::sensor_chain::{Converters, SensorChain, SignalFrame};
+use crate::temporal_sampling::{plan_interval, DepthSnapshot, PlanState};
 use crate::trajectory::Trajectory;
 use isotherm_sequence::calibration::pose_to_matrix;
 use isotherm_sequence::{CameraCalibration, Pose, ThermalCalibration};
@@ -166,15 +167,14 @@ pub struct ThermalCamera<'a> {
     pub adc: Adc,
     config: &'a CameraConfig,
     band: &'a BandRadiance,
-    fpn: FixedPatternNoise,
+    /// FPN, noise and quantisation.
+    chain: SensorChain,
     sensor: SensorTemperature,
     nuc: NucController,
-    noise: TemporalNoise,
     plane: Integrator,
     render_index: u64,
     min_depth_m: f64,
     last_depth: Option<DepthSnapshot>,
-    last_counts: Option<Vec<u16>>,
     /// Renders of the global grid so far (`temporal_sampling`: pixels of a per-pixel plan take
     /// fewer; `primary_rays` counts the rays cast).
     pub renders: usize,
@@ -189,11 +189,17 @@ pub struct ThermalCamera<'a> {
     pub depth_s: f64,
     /// Wall time of the CPU backend's sharp render, s.
     pub sharp_s: f64,
-    /// Submitted frames not yet collected, oldest first (at most two).
+    /// Submitted frames not yet collected, oldest first (at most [`MAX_PENDING`]).
     pending: std::collections::VecDeque<PendingFrame>,
-    /// The exact depth of the oldest pending frame, once rendered or read back.
-    depth_read: Option<(Vec<f32>, Vec<f32>)>,
 }
+
+/// Frames submitted and not yet collected, at most: on the GPU backend, one being finished on
+/// the CPU while the next renders on the device and a third is planned (see
+/// [`ThermalCamera::submit`]).
+pub const MAX_PENDING: usize = 3;
+
+/// Exact z depth (∞ where the ray misses) and incidence cosine at the pixel centres.
+type DepthImages = (Vec<f32>, Vec<f32>);
 
 /// A frame between [`ThermalCamera::submit`] and [`ThermalCamera::collect`].
 struct PendingFrame {
@@ -208,18 +214,10 @@ struct PendingFrame {
     event: NucEvent,
     /// The focal plane's drift since that correction at mid-readout, K.
     drift_k: f64,
-}
-
-/// One interval's temporal sampling.
-struct SamplingPlan {
-    /// Renders of the global (fine) grid.
-    global: usize,
-    /// Each pixel's steps.
-    steps: Vec<u32>,
-    /// Grid times, the first the focal plane's current time.
-    times: Vec<f64>,
-    /// Poses at `times` (the first at the readout start).
-    poses: Vec<Pose>,
+    /// GPU backend: its exact depth, once read back.
+    depth: Option<DepthImages>,
+    /// GPU backend: the frame finished ahead of its collection, while a later frame was planned.
+    finished: Option<CollectedFrame>,
 }
 
 /// A finished frame with its ground truth.
@@ -277,15 +275,13 @@ impl<'a> ThermalCamera<'a> {
             adc,
             config,
             band,
-            fpn,
+            chain: SensorChain::new(fpn, noise),
             sensor,
             nuc,
-            noise,
             plane,
             render_index: 1,
             min_depth_m: 0.3,
             last_depth: None,
-            last_counts: None,
             renders: 0,
             primary_rays: 0,
             plan_s: 0.0,
@@ -293,7 +289,6 @@ impl<'a> ThermalCamera<'a> {
             depth_s: 0.0,
             sharp_s: 0.0,
             pending: std::collections::VecDeque::new(),
-            depth_read: None,
         })
     }
 
@@ -338,20 +333,19 @@ impl<'a> ThermalCamera<'a> {
     }
 
     /// Starts frame `k` (readout starting at k / rate): the shutter controller steps to it and
-    /// the frame's shutter and FPN state are kept for [`ThermalCamera::collect`]. On the GPU
-    /// backend the previous frame's depth is read (the plan needs it) and the frame's whole
-    /// render — depth at mid-readout first, then the focal plane over the interval and, with
-    /// `sharp`, the ground-truth sharp render — is queued on the device. Frames go submit 0;
-    /// then for each k: submit k + 1, collect k, write k; so the device renders frame k + 1
-    /// while the caller finishes and writes frame k (on the CPU backend `collect` does all the
-    /// work, and the outputs are those of a frame-by-frame loop).
+    /// the frame's shutter and FPN state are kept for [`ThermalCamera::collect`]. On the CPU
+    /// backend that is all (`collect` does the work, frame by frame). On the GPU backend the
+    /// previous frame's depth is read (the plan needs it) and the frame's whole render — depth
+    /// at mid-readout first, then the focal plane over the interval and, with `sharp`, the
+    /// ground-truth sharp render — is queued on the device. Callers submit up to
+    /// [`MAX_PENDING`] frames ahead: submit 0 and 1, then for each k: submit k + 2, collect k,
+    /// write k. Submitting a frame while two wait also finishes the oldest of them (FPN, noise
+    /// and counts) on the CPU while the new one is planned, and the device renders the middle
+    /// one meanwhile, so the host's two per-frame jobs overlap each other and the device. The
+    /// frames do not depend on how far ahead they are submitted.
     pub fn submit(&mut self, k: usize, sharp: bool) -> Result<()> {
-        if self.pending.len() >= 2 {
-            return Err(SimError::OutOfOrder("a third frame was submitted before the first was collected"));
-        }
-        if let Some(previous) = self.pending.back() {
-            let depth_at = (previous.mid_pose, previous.t_mid_s);
-            self.read_gpu_depth(depth_at)?;
+        if self.pending.len() >= MAX_PENDING {
+            return Err(SimError::OutOfOrder("a frame was submitted while three wait to be collected"));
         }
         let (c, m) = (self.config, &self.config.microbolometer);
         let (w, h) = (self.rig.camera.width, self.rig.camera.height);
@@ -363,20 +357,44 @@ impl<'a> ThermalCamera<'a> {
         let mid_pose = self.rig.trajectory.pose(t_mid_s);
         let event = self.nuc.current;
         let drift_k = self.nuc.drift_k(t_mid_s, &self.sensor);
+        let frame = PendingFrame { k, frozen, readout, t_next, t_mid_s, mid_pose, sharp, event, drift_k, depth: None, finished: None };
         if matches!(self.plane, Integrator::Gpu(_)) {
-            self.submit_to_gpu(&readout, t_next, event, (mid_pose, t_mid_s), sharp)?;
+            self.submit_to_gpu(&frame)?;
         }
-        self.pending.push_back(PendingFrame { k, frozen, readout, t_next, t_mid_s, mid_pose, sharp, event, drift_k });
+        self.pending.push_back(frame);
         Ok(())
     }
 
-    /// Plans the interval and queues its depth, advance and sharp render on the device.
-    fn submit_to_gpu(&mut self, readout: &Readout, t_next: f64, event: NucEvent, depth_at: (Pose, f64), sharp: bool) -> Result<()> {
-        let plan = self.plan(readout, t_next);
+    /// Plans `frame`'s interval — finishing the oldest pending frame meanwhile, when two are
+    /// pending — and queues its depth, advance and sharp render on the device.
+    fn submit_to_gpu(&mut self, frame: &PendingFrame) -> Result<()> {
+        if let Some(previous) = self.pending.back().filter(|p| p.depth.is_none()) {
+            let depth = self.read_gpu_depth((previous.mid_pose, previous.t_mid_s))?;
+            if let Some(previous) = self.pending.back_mut() {
+                previous.depth = depth;
+            }
+        }
+        let Self { rig, config, band, adc, chain, sensor, plane, last_depth, min_depth_m, pending, .. } = self;
+        let Integrator::Gpu(gpu) = plane else { return Ok(()) };
+        let (rig, band) = (&*rig, *band);
+        let state = PlanState { last_depth: last_depth.as_ref(), min_depth_m: *min_depth_m, plane_time_s: gpu.time_s() };
+        let plan_frame = || {
+            let planning = std::time::Instant::now();
+            let plan = plan_interval(rig, &config.microbolometer, &state, &frame.readout, frame.t_next);
+            (plan, planning.elapsed().as_secs_f64())
+        };
+        let n_pending = pending.len();
+        let converters = Converters { adc, band, width: rig.camera.width };
+        let ((plan, plan_s), finished) = match pending.front_mut().filter(|p| n_pending + 1 == MAX_PENDING && p.finished.is_none()) {
+            Some(oldest) => {
+                let (planned, finished) = rayon::join(plan_frame, || finish_on_gpu(gpu, chain, converters, oldest));
+                (planned, Some(finished?))
+            }
+            None => (plan_frame(), None),
+        };
         let submitting = std::time::Instant::now();
-        let (sensor, band, trajectory) = (&self.sensor, self.band, self.rig.trajectory);
-        let Integrator::Gpu(gpu) = &mut self.plane else { return Ok(()) };
         let plane_time_s = plan.times[0];
+        let (event, t_next) = (frame.event, frame.t_next);
         let overlaps = event.start_s < t_next && event.end_s > plane_time_s;
         let shutter = overlaps.then(|| ShutterSpan {
             start_s: event.start_s,
@@ -385,133 +403,111 @@ impl<'a> ThermalCamera<'a> {
             radiance_end: band.radiance(sensor.at(t_next)),
         });
         let advance = IntervalPlan {
-            t_first_s: readout.first_row_s,
+            t_first_s: frame.readout.first_row_s,
             t_end_s: t_next,
             steps: &plan.steps,
             fine_steps: plan.global as u32,
-            readout,
+            readout: &frame.readout,
             grid_times_s: &plan.times,
             grid_poses: &plan.poses,
             shutter,
         };
-        gpu.submit_depth(&depth_at.0, depth_at.1)?;
-        gpu.submit_plane(&advance, sharp.then_some((readout, trajectory)))?;
-        self.render_index += plan.global as u64 + u64::from(sharp);
+        gpu.submit_depth(&frame.mid_pose, frame.t_mid_s)?;
+        gpu.submit_plane(&advance, frame.sharp.then_some((&frame.readout, rig.trajectory)))?;
+        let submit_s = submitting.elapsed().as_secs_f64();
+        if let (Some(oldest), Some((done, readback))) = (pending.front_mut(), finished) {
+            oldest.finished = Some(done);
+            self.account_readback(readback);
+        }
+        self.render_index += plan.global as u64 + u64::from(frame.sharp);
         self.renders += plan.global;
-        self.integrate_s += submitting.elapsed().as_secs_f64();
+        self.plan_s += plan_s;
+        self.integrate_s += submit_s;
         Ok(())
+    }
+
+    /// Adds a frame read back from the device to the ray count and the time spent waiting.
+    fn account_readback(&mut self, readback: Readback) {
+        self.primary_rays += readback.rays;
+        self.integrate_s += readback.wait_s;
     }
 
     /// On the GPU backend, reads the queued depth render of the frame at `depth_at` (pose,
-    /// time), if one is queued.
-    fn read_gpu_depth(&mut self, depth_at: (Pose, f64)) -> Result<()> {
-        if let Integrator::Gpu(gpu) = &mut self.plane {
-            if gpu.depth_pending() {
-                let (z, cos) = gpu.read_depth()?;
-                self.note_depth(z, cos, depth_at);
-            }
+    /// time), if one is queued, and keeps it for the next frame's plan.
+    fn read_gpu_depth(&mut self, depth_at: (Pose, f64)) -> Result<Option<DepthImages>> {
+        let Integrator::Gpu(gpu) = &mut self.plane else { return Ok(None) };
+        if !gpu.depth_pending() {
+            return Ok(None);
         }
-        Ok(())
+        let depth = gpu.read_depth()?;
+        self.note_depth(&depth.0, depth_at);
+        Ok(Some(depth))
     }
 
-    /// Keeps a frame's exact depth (taken from `depth_at` = (pose, time)) for the next frame's
-    /// sampling plan and depth bound, and for its collection.
-    fn note_depth(&mut self, z: Vec<f32>, cos: Vec<f32>, depth_at: (Pose, f64)) {
+    /// Keeps a frame's exact depth `z` (taken from `depth_at` = (pose, time)) for the next
+    /// frame's sampling plan and depth bound.
+    fn note_depth(&mut self, z: &[f32], depth_at: (Pose, f64)) {
         self.primary_rays += z.len() as u64;
         self.min_depth_m = f64::from(z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
-        self.last_depth = Some(DepthSnapshot { time_s: depth_at.1, world_from_camera: depth_at.0, depth_m: z.clone() });
-        self.depth_read = Some((z, cos));
+        self.last_depth = Some(DepthSnapshot { time_s: depth_at.1, world_from_camera: depth_at.0, depth_m: z.to_vec() });
     }
 
     /// Finishes the oldest submitted frame: its signal (rendered now on the CPU backend, read
     /// back on the GPU), FPN, noise and counts, the exact depth (which also sets the next
-    /// frame's sampling plan) and the sharp render.
+    /// frame's sampling plan) and the sharp render. On the GPU backend a frame finished ahead
+    /// (see [`ThermalCamera::submit`]) is returned as it is.
     pub fn collect(&mut self) -> Result<CollectedFrame> {
-        let p = self.pending.pop_front().ok_or(SimError::OutOfOrder("no submitted frame to collect"))?;
-        if self.depth_read.is_none() {
-            // The last frame: no later submission has read its depth yet.
-            self.read_gpu_depth((p.mid_pose, p.t_mid_s))?;
-        }
-        let (signal, sharp) = if let Integrator::Gpu(gpu) = &mut self.plane {
-            let waiting = std::time::Instant::now();
-            let samples_before = gpu.samples_taken();
-            let (signal, sharp) = gpu.collect_plane()?;
-            self.primary_rays += gpu.samples_taken() - samples_before;
-            self.integrate_s += waiting.elapsed().as_secs_f64();
-            (signal, sharp)
+        let mut p = self.pending.pop_front().ok_or(SimError::OutOfOrder("no submitted frame to collect"))?;
+        let done = if let Some(done) = p.finished.take() {
+            done
+        } else if matches!(self.plane, Integrator::Gpu(_)) {
+            if p.depth.is_none() {
+                // The last frame: no later submission has read its depth.
+                p.depth = self.read_gpu_depth((p.mid_pose, p.t_mid_s))?;
+            }
+            let Self { rig, adc, band, chain, plane, .. } = self;
+            let Integrator::Gpu(gpu) = plane else { return Err(SimError::OutOfOrder("the GPU backend's frame")) };
+            let (done, readback) = finish_on_gpu(gpu, chain, Converters { adc, band, width: rig.camera.width }, &mut p)?;
+            self.account_readback(readback);
+            done
         } else {
-            let signal = self.integrate_on_cpu(&p.readout, p.t_next, p.event);
-            let depth_started = std::time::Instant::now();
-            let (z, cos) = self.rig.render_depth(&p.mid_pose, p.t_mid_s);
-            self.note_depth(z, cos, (p.mid_pose, p.t_mid_s));
-            let sharp_started = std::time::Instant::now();
-            self.depth_s += (sharp_started - depth_started).as_secs_f64();
-            let sharp = p.sharp.then(|| self.rig.render_rolling(&p.readout, self.render_index));
-            self.render_index += u64::from(p.sharp);
-            self.sharp_s += sharp_started.elapsed().as_secs_f64();
-            (signal, sharp)
+            self.finish_on_cpu(&p)
         };
-        let (exact_z, cos_incidence) = self.depth_read.take().ok_or(SimError::OutOfOrder("a frame's depth was not rendered"))?;
-        if sharp.is_some() {
+        if done.sharp.is_some() {
             self.primary_rays += self.rig.rays.samples.len() as u64;
         }
-        let offsets = self.fpn.offsets(p.drift_k, p.event.index);
-        let counts = match (&self.last_counts, p.frozen) {
-            (Some(last), true) => last.clone(),
-            _ => self.quantise(p.k, &signal, &offsets, p.event.sensor_k),
-        };
-        self.last_counts = Some(counts.clone());
-        let frame = ThermalFrame { readout: p.readout, frozen: p.frozen, signal, offsets, counts };
-        Ok(CollectedFrame { frame, t_mid_s: p.t_mid_s, mid_pose: p.mid_pose, exact_z, cos_incidence, sharp })
+        Ok(done)
     }
 
-    /// The interval's sampling plan: the global grid and each pixel's steps (per-pixel where
-    /// the last depth frame allows it).
-    fn plan(&mut self, readout: &Readout, t_next: f64) -> SamplingPlan {
-        let (m, camera) = (&self.config.microbolometer, &self.rig.camera);
-        let t_k = readout.first_row_s;
-        let focal_px = camera.intrinsics[0].max(camera.intrinsics[1]);
-        let half_diagonal_px = 0.5 * ((camera.width * camera.width + camera.height * camera.height) as f64).sqrt();
-        let planning = std::time::Instant::now();
-        let global = samples_for_interval(m, self.rig.trajectory, t_k, t_next, focal_px, half_diagonal_px, self.min_depth_m);
-        let steps = match (&self.last_depth, m.sampling) {
-            (Some(snapshot), Sampling::PerPixel) => {
-                let moving_bounds = self.rig.renderer.scene.moving_bounds(snapshot.time_s, t_next);
-                let inputs = PlanInputs {
-                    config: m,
-                    camera,
-                    rays: &self.rig.rays,
-                    trajectory: self.rig.trajectory,
-                    snapshot,
-                    moving_bounds: &moving_bounds,
-                };
-                per_pixel_steps(&inputs, t_k, t_next, global)
-            }
-            _ => vec![global as u32; camera.width * camera.height],
-        };
-        let plane_time_s = match &self.plane {
-            Integrator::Cpu(plane) => plane.time_s(),
-            Integrator::Gpu(camera) => camera.time_s(),
-        };
-        let n = global as u32;
-        let mut times: Vec<f64> = (1..=n).map(|j| step_time(t_k, t_next, j, n)).collect();
-        times.insert(0, plane_time_s);
-        let poses: Vec<Pose> =
-            std::iter::once(self.rig.trajectory.pose(t_k)).chain(times[1..].iter().map(|&t| self.rig.trajectory.pose(t))).collect();
-        self.plan_s += planning.elapsed().as_secs_f64();
-        SamplingPlan { global, steps, times, poses }
+    /// The CPU backend's frame: the focal plane over the interval, the exact depth, the sharp
+    /// render and the sensor chain.
+    fn finish_on_cpu(&mut self, p: &PendingFrame) -> CollectedFrame {
+        let signal = self.integrate_on_cpu(&p.readout, p.t_next, p.event);
+        let depth_started = std::time::Instant::now();
+        let (z, cos) = self.rig.render_depth(&p.mid_pose, p.t_mid_s);
+        self.note_depth(&z, (p.mid_pose, p.t_mid_s));
+        let sharp_started = std::time::Instant::now();
+        self.depth_s += (sharp_started - depth_started).as_secs_f64();
+        let sharp = p.sharp.then(|| self.rig.render_rolling(&p.readout, self.render_index));
+        self.render_index += u64::from(p.sharp);
+        self.sharp_s += sharp_started.elapsed().as_secs_f64();
+        let converters = Converters { adc: &self.adc, band: self.band, width: self.rig.camera.width };
+        finish(&mut self.chain, converters, p, signal, sharp, (z, cos))
     }
 
     /// Runs the CPU focal plane over [readout start, t_next) and returns each pixel's signal.
     fn integrate_on_cpu(&mut self, readout: &Readout, t_next: f64, event: NucEvent) -> Vec<f64> {
-        let plan = self.plan(readout, t_next);
+        let planning = std::time::Instant::now();
+        let Integrator::Cpu(plane) = &mut self.plane else { unreachable!("the CPU backend's integration") };
+        let state = PlanState { last_depth: self.last_depth.as_ref(), min_depth_m: self.min_depth_m, plane_time_s: plane.time_s() };
+        let plan = plan_interval(&self.rig, &self.config.microbolometer, &state, readout, t_next);
+        self.plan_s += planning.elapsed().as_secs_f64();
         let integrating = std::time::Instant::now();
         let t_k = readout.first_row_s;
         let (sensor, band) = (&self.sensor, self.band);
         let n = plan.global as u32;
         self.render_index += u64::from(n);
         self.renders += plan.global;
-        let Integrator::Cpu(plane) = &mut self.plane else { unreachable!("the CPU backend's integration") };
         let mut signal = vec![f64::NAN; self.rig.camera.width * self.rig.camera.height];
         let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
         let first_render_index = self.render_index - u64::from(n);
@@ -539,30 +535,42 @@ impl<'a> ThermalCamera<'a> {
             Integrator::Gpu(camera) => camera.edge_probes(),
         }
     }
+}
 
-    /// Gain, FPN, temporal noise, defects and quantisation. The residual gain g acts on the
-    /// signal's departure from the radiance of the shutter at the correction in force (see
-    /// [`crate::fpn`]): counts = G·(L + (g − 1)·(L − L_shutter)) + O + offsets.
-    fn quantise(&self, k: usize, signal: &[f64], offsets: &[f64], shutter_sensor_k: f64) -> Vec<u16> {
-        let n_pixels = signal.len();
-        let w = self.rig.camera.width;
-        let (adc, noise, fpn) = (&self.adc, &self.noise, &self.fpn);
-        let shutter_radiance = self.band.radiance(shutter_sensor_k);
-        let noise_counts_per_k = adc.gain * adc.radiance_per_k_300;
-        (0..n_pixels)
-            .into_par_iter()
-            .map(|i| match noise.defects[i] {
-                PixelDefect::Dead => 0,
-                defect => {
-                    let hot = if defect == PixelDefect::Hot { noise.hot_offset_counts() } else { 0.0 };
-                    let value = adc.gain * (signal[i] + (fpn.gain[i] - 1.0) * (signal[i] - shutter_radiance))
-                        + adc.offset
-                        + offsets[i]
-                        + noise_counts_per_k * noise.kelvin(k as u64, i, i / w, n_pixels)
-                        + hot;
-                    adc.quantise(value)
-                }
-            })
-            .collect()
-    }
+/// A frame read back from the device: its rays and the time spent waiting for it.
+struct Readback {
+    rays: u64,
+    wait_s: f64,
+}
+
+/// Reads frame `p`'s focal plane (and sharp render) back from the device and runs the sensor
+/// chain on it.
+fn finish_on_gpu(
+    gpu: &mut GpuCamera,
+    chain: &mut SensorChain,
+    converters: Converters,
+    p: &mut PendingFrame,
+) -> Result<(CollectedFrame, Readback)> {
+    let waiting = std::time::Instant::now();
+    let samples_before = gpu.samples_taken();
+    let (signal, sharp) = gpu.collect_plane()?;
+    let readback = Readback { rays: gpu.samples_taken() - samples_before, wait_s: waiting.elapsed().as_secs_f64() };
+    let depth = p.depth.take().ok_or(SimError::OutOfOrder("a frame's depth was not read back"))?;
+    Ok((finish(chain, converters, p, signal, sharp, depth), readback))
+}
+
+/// The sensor chain on frame `p`'s signal, and the collected frame.
+fn finish(
+    chain: &mut SensorChain,
+    converters: Converters,
+    p: &PendingFrame,
+    signal: Vec<f64>,
+    sharp: Option<Vec<f32>>,
+    depth: DepthImages,
+) -> CollectedFrame {
+    let input = SignalFrame { k: p.k, frozen: p.frozen, signal: &signal, event: p.event, drift_k: p.drift_k };
+    let counts = chain.counts(converters, &input);
+    let frame = ThermalFrame { readout: p.readout, frozen: p.frozen, signal, offsets: counts.offsets, counts: counts.counts };
+    let (exact_z, cos_incidence) = depth;
+    CollectedFrame { frame, t_mid_s: p.t_mid_s, mid_pose: p.mid_pose, exact_z, cos_incidence, sharp }
 }

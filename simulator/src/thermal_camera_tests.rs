@@ -46,15 +46,16 @@ struct FrameOutputs {
     sharp: Vec<f32>,
 }
 
-/// Every frame's outputs, submitting `ahead` frames before collecting (1: frame by frame; 2:
-/// the generator's order).
-fn frames(ahead: usize) -> Vec<FrameOutputs> {
-    with_camera(|camera| frames_of(camera, ahead))
+/// Every frame's outputs on `backend` ("cpu" or "wgpu"), submitting `ahead` frames before
+/// collecting (1: frame by frame; 3: the generator's order).
+fn frames(backend: &str, ahead: usize) -> Vec<FrameOutputs> {
+    with_camera(backend, |camera| frames_of(camera, ahead))
 }
 
-/// Runs `f` on a camera of [`SCENARIO`].
-fn with_camera<T>(f: impl FnOnce(&mut ThermalCamera) -> T) -> T {
-    let loaded = LoadedScenario::from_text(Path::new("pipeline.toml"), SCENARIO.to_string()).unwrap();
+/// Runs `f` on a camera of [`SCENARIO`] rendering on `backend`.
+fn with_camera<T>(backend: &str, f: impl FnOnce(&mut ThermalCamera) -> T) -> T {
+    let text = format!("{SCENARIO}\n[camera.render]\nbackend = \"{backend}\"\n");
+    let loaded = LoadedScenario::from_text(Path::new("pipeline.toml"), text).unwrap();
     let scenario = &loaded.scenario;
     let scene = load_scene(scenario, &loaded).unwrap();
     let trajectory = load_trajectory(scenario, &loaded).unwrap();
@@ -85,23 +86,40 @@ fn frames_of(camera: &mut ThermalCamera, ahead: usize) -> Vec<FrameOutputs> {
     out
 }
 
-#[test]
-fn frames_are_the_same_whether_submitted_one_or_two_ahead() {
-    let (one, two) = (frames(1), frames(2));
+/// The frames of `ahead` = 1, 2 and 3 on `backend`, compared bit for bit.
+fn assert_independent_of_submission(backend: &str) {
+    let one = frames(backend, 1);
     assert_eq!(one.len(), 9);
-    for (k, (a, b)) in one.iter().zip(&two).enumerate() {
-        assert!(a == b, "frame {k} differs");
+    for ahead in [2, 3] {
+        for (k, (a, b)) in one.iter().zip(&frames(backend, ahead)).enumerate() {
+            assert!(a == b, "{backend}: frame {k} differs submitted {ahead} ahead");
+        }
     }
 }
 
 #[test]
-fn collecting_before_submitting_or_submitting_three_ahead_is_an_error() {
-    with_camera(|camera| {
+fn frames_are_the_same_whether_submitted_one_two_or_three_ahead() {
+    assert_independent_of_submission("cpu");
+}
+
+/// On the GPU backend three ahead finishes a frame while the next is planned: the frames stay
+/// those of the frame-by-frame loop (lavapipe in CI).
+#[test]
+fn gpu_frames_are_the_same_whether_submitted_one_two_or_three_ahead() {
+    assert_independent_of_submission("wgpu");
+}
+
+#[test]
+fn collecting_before_submitting_or_submitting_four_ahead_is_an_error() {
+    with_camera("cpu", |camera| {
         assert!(matches!(camera.collect(), Err(SimError::OutOfOrder(_))));
-        camera.submit(0, false).unwrap();
-        camera.submit(1, false).unwrap();
-        assert!(matches!(camera.submit(2, false), Err(SimError::OutOfOrder(_))));
-        assert!(camera.collect().is_ok() && camera.collect().is_ok());
+        for k in 0..3 {
+            camera.submit(k, false).unwrap();
+        }
+        assert!(matches!(camera.submit(3, false), Err(SimError::OutOfOrder(_))));
+        for _ in 0..3 {
+            assert!(camera.collect().is_ok());
+        }
         assert!(matches!(camera.collect(), Err(SimError::OutOfOrder(_))));
     });
 }
