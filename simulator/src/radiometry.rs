@@ -121,10 +121,27 @@ impl BandRadiance {
         (l, dl)
     }
 
-    /// L(T), W·m⁻²·sr⁻¹.
+    /// L(T), W·m⁻²·sr⁻¹: the value of [`BandRadiance::radiance_and_derivative`], bit for bit,
+    /// without the slope (every shaded ray calls this; the slope was 5 % of a CPU frame).
     #[inline]
     pub fn radiance(&self, temperature_k: f64) -> f64 {
-        self.radiance_and_derivative(temperature_k).0
+        match self.hermite(temperature_k) {
+            Some((s, p, m)) => hermite_value(s, p, m),
+            None => self.integrate(temperature_k).0,
+        }
+    }
+
+    /// The table interval holding `temperature_k`: the position s ∈ [0, 1) in it, L at its two
+    /// ends and dL/dT · step there; None outside the table.
+    #[inline]
+    fn hermite(&self, temperature_k: f64) -> Option<(f64, [f64; 2], [f64; 2])> {
+        let x = (temperature_k - TABLE_MIN_K) / TABLE_STEP_K;
+        if !(x >= 0.0 && x < (self.table.len() - 1) as f64) {
+            return None;
+        }
+        let i = x as usize;
+        let ([p0, m0], [p1, m1]) = (self.table[i], self.table[i + 1]);
+        Some((x - i as f64, [p0, p1], [m0 * TABLE_STEP_K, m1 * TABLE_STEP_K]))
     }
 
     /// The Hermite table: (L, dL/dT) at 150, 151, …, 1500 K (the GPU renderer uploads it).
@@ -134,16 +151,9 @@ impl BandRadiance {
 
     /// (L(T), dL/dT) by cubic Hermite interpolation of the table (direct integration outside it).
     pub fn radiance_and_derivative(&self, temperature_k: f64) -> (f64, f64) {
-        let x = (temperature_k - TABLE_MIN_K) / TABLE_STEP_K;
-        if !(x >= 0.0 && x < (self.table.len() - 1) as f64) {
-            return self.integrate(temperature_k);
-        }
-        let i = x as usize;
-        let s = x - i as f64;
-        let ([p0, m0], [p1, m1]) = (self.table[i], self.table[i + 1]);
-        let (m0, m1) = (m0 * TABLE_STEP_K, m1 * TABLE_STEP_K);
-        let (s2, s3) = (s * s, s * s * s);
-        let value = (2.0 * s3 - 3.0 * s2 + 1.0) * p0 + (s3 - 2.0 * s2 + s) * m0 + (-2.0 * s3 + 3.0 * s2) * p1 + (s3 - s2) * m1;
+        let Some((s, [p0, p1], [m0, m1])) = self.hermite(temperature_k) else { return self.integrate(temperature_k) };
+        let s2 = s * s;
+        let value = hermite_value(s, [p0, p1], [m0, m1]);
         let slope = ((6.0 * s2 - 6.0 * s) * p0 + (3.0 * s2 - 4.0 * s + 1.0) * m0 + (-6.0 * s2 + 6.0 * s) * p1 + (3.0 * s2 - 2.0 * s) * m1)
             / TABLE_STEP_K;
         (value, slope)
@@ -213,6 +223,13 @@ pub fn fit_flir_constants(radiance: &BandRadiance, gain: f64, offset: f64, range
     isotherm_sequence::Radiometry { r: p[0], b: p[1], f: p[2], o: p[3] }
 }
 
+/// The cubic Hermite interpolant at s ∈ [0, 1) between values `p` and slopes `m` (per interval).
+#[inline]
+fn hermite_value(s: f64, [p0, p1]: [f64; 2], [m0, m1]: [f64; 2]) -> f64 {
+    let (s2, s3) = (s * s, s * s * s);
+    (2.0 * s3 - 3.0 * s2 + 1.0) * p0 + (s3 - 2.0 * s2 + s) * m0 + (-2.0 * s3 + 3.0 * s2) * p1 + (s3 - s2) * m1
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -228,6 +245,15 @@ mod tests {
             t += 0.37;
         }
         assert!(worst < 1e-5, "worst relative error {worst}");
+    }
+
+    #[test]
+    fn radiance_is_the_value_of_radiance_and_derivative_bit_for_bit() {
+        let band = BandRadiance::new(&BandConfig::default());
+        for i in 0..4000 {
+            let t = 100.0 + 0.4137 * f64::from(i);
+            assert_eq!(band.radiance(t).to_bits(), band.radiance_and_derivative(t).0.to_bits(), "{t} K");
+        }
     }
 
     #[test]
