@@ -380,7 +380,7 @@ fn camera_loop(
         if delivered {
             summary.nuc_frames += usize::from(frame.frozen);
             images.png16(out.dir.join(CAM0_RAW_DIR).join(&filename), raw.clone())?;
-            if let Some(agc_image) = agc(scenario.camera.adc.agc, &raw.data, camera.adc.max_count as u16) {
+            if let Some(agc_image) = agc(scenario.camera.adc.agc, &raw.data, camera.adc().max_count as u16) {
                 let path = out.dir.join(CAM0_AGC_DIR).join(&filename);
                 images.write(Box::new(move || image_io::write_png8(&path, w, h, &agc_image).map_err(SimError::from)))?;
             }

@@ -18,11 +18,17 @@ use crate::radiometry::BandRadiance;
 use rayon::prelude::*;
 
 /// The per-frame sensor models after the focal plane, with the state they carry.
-pub struct SensorChain {
+pub struct SensorChain<'a> {
+    /// Radiance → counts.
+    pub adc: Adc,
     /// Fixed-pattern noise (gain and offsets).
-    pub fpn: FixedPatternNoise,
+    fpn: FixedPatternNoise,
     /// Temporal noise and defects.
-    pub noise: TemporalNoise,
+    noise: TemporalNoise,
+    /// Band radiance (the shutter's, at its temperature).
+    band: &'a BandRadiance,
+    /// Image width, px (the noise's column key).
+    width: usize,
     /// Counts of the last frame (a frozen frame repeats them).
     last_counts: Option<Vec<u16>>,
 }
@@ -49,39 +55,28 @@ pub struct FrameCounts {
     pub counts: Vec<u16>,
 }
 
-/// The converters the chain reads (no state of their own).
-#[derive(Clone, Copy)]
-pub struct Converters<'c> {
-    /// Radiance → counts.
-    pub adc: &'c Adc,
-    /// Band radiance of the shutter's temperature.
-    pub band: &'c BandRadiance,
-    /// Image width, px (the noise's column key).
-    pub width: usize,
-}
-
-impl SensorChain {
-    /// A chain with no frame yet.
-    pub fn new(fpn: FixedPatternNoise, noise: TemporalNoise) -> Self {
-        Self { fpn, noise, last_counts: None }
+impl<'a> SensorChain<'a> {
+    /// A chain with no frame yet, for images `width` pixels wide.
+    pub fn new(adc: Adc, fpn: FixedPatternNoise, noise: TemporalNoise, band: &'a BandRadiance, width: usize) -> Self {
+        Self { adc, fpn, noise, band, width, last_counts: None }
     }
 
     /// The next frame's offsets and counts.
-    pub fn counts(&mut self, converters: Converters, frame: &SignalFrame) -> FrameCounts {
+    pub fn counts(&mut self, frame: &SignalFrame) -> FrameCounts {
         let offsets = self.fpn.offsets(frame.drift_k, frame.event.index);
         let counts = match (&self.last_counts, frame.frozen) {
             (Some(last), true) => last.clone(),
-            _ => self.quantise(converters, frame, &offsets),
+            _ => self.quantise(frame, &offsets),
         };
         self.last_counts = Some(counts.clone());
         FrameCounts { offsets, counts }
     }
 
     /// Gain, offsets, temporal noise, defects and quantisation of every pixel.
-    fn quantise(&self, c: Converters, frame: &SignalFrame, offsets: &[f64]) -> Vec<u16> {
-        let (signal, n_pixels, w) = (frame.signal, frame.signal.len(), c.width);
-        let (adc, noise, fpn) = (c.adc, &self.noise, &self.fpn);
-        let shutter_radiance = c.band.radiance(frame.event.sensor_k);
+    fn quantise(&self, frame: &SignalFrame, offsets: &[f64]) -> Vec<u16> {
+        let (signal, n_pixels, w) = (frame.signal, frame.signal.len(), self.width);
+        let (adc, noise, fpn) = (&self.adc, &self.noise, &self.fpn);
+        let shutter_radiance = self.band.radiance(frame.event.sensor_k);
         let noise_counts_per_k = adc.gain * adc.radiance_per_k_300;
         (0..n_pixels)
             .into_par_iter()

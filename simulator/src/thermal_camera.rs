@@ -16,7 +16,7 @@ use crate::render::{RenderBackend, Renderer};
 use crate::rolling_shutter::Readout;
 use crate::scenario::CameraConfig;
 use crate::scene::Scene;
-use crate::sensor_chain::{Converters, SensorChain, SignalFrame};
+use crate::sensor_chain::{SensorChain, SignalFrame};
 use crate::temporal_sampling::{plan_interval, DepthSnapshot, PlanState};
 use crate::trajectory::Trajectory;
 use isotherm_sequence::calibration::pose_to_matrix;
@@ -163,12 +163,10 @@ enum Integrator {
 pub struct ThermalCamera<'a> {
     /// Geometry and renderer.
     pub rig: CameraRig<'a>,
-    /// Radiance→counts.
-    pub adc: Adc,
     config: &'a CameraConfig,
     band: &'a BandRadiance,
-    /// FPN, noise and quantisation.
-    chain: SensorChain,
+    /// Gain, FPN, noise and quantisation.
+    chain: SensorChain<'a>,
     sensor: SensorTemperature,
     nuc: NucController,
     plane: Integrator,
@@ -272,10 +270,9 @@ impl<'a> ThermalCamera<'a> {
         let fpn = FixedPatternNoise::new(&config.fpn, camera.width, camera.height, seed);
         Ok(Self {
             rig,
-            adc,
             config,
             band,
-            chain: SensorChain::new(fpn, noise),
+            chain: SensorChain::new(adc, fpn, noise, band, camera.width),
             sensor,
             nuc,
             plane,
@@ -290,6 +287,11 @@ impl<'a> ThermalCamera<'a> {
             sharp_s: 0.0,
             pending: std::collections::VecDeque::new(),
         })
+    }
+
+    /// Radiance → counts of this camera.
+    pub fn adc(&self) -> &Adc {
+        &self.chain.adc
     }
 
     /// Shutter corrections so far.
@@ -315,9 +317,9 @@ impl<'a> ThermalCamera<'a> {
                 pixel_time_s: m.pixel_time_s,
                 frame_rate_hz: c.rate_hz,
                 adc_bits: c.adc.bits,
-                counts_per_radiance: self.adc.gain,
-                counts_offset: self.adc.offset,
-                radiometry: self.adc.radiometry,
+                counts_per_radiance: self.adc().gain,
+                counts_offset: self.adc().offset,
+                radiometry: self.adc().radiometry,
                 netd_k: c.noise.netd_k,
                 band_um: c.band.response.first().zip(c.band.response.last()).map_or(c.band.band_um, |(a, b)| [a[0], b[0]]),
             },
@@ -374,7 +376,7 @@ impl<'a> ThermalCamera<'a> {
                 previous.depth = depth;
             }
         }
-        let Self { rig, config, band, adc, chain, sensor, plane, last_depth, min_depth_m, pending, .. } = self;
+        let Self { rig, config, band, chain, sensor, plane, last_depth, min_depth_m, pending, .. } = self;
         let Integrator::Gpu(gpu) = plane else { return Ok(()) };
         let (rig, band) = (&*rig, *band);
         let state = PlanState { last_depth: last_depth.as_ref(), min_depth_m: *min_depth_m, plane_time_s: gpu.time_s() };
@@ -384,10 +386,9 @@ impl<'a> ThermalCamera<'a> {
             (plan, planning.elapsed().as_secs_f64())
         };
         let n_pending = pending.len();
-        let converters = Converters { adc, band, width: rig.camera.width };
         let ((plan, plan_s), finished) = match pending.front_mut().filter(|p| n_pending + 1 == MAX_PENDING && p.finished.is_none()) {
             Some(oldest) => {
-                let (planned, finished) = rayon::join(plan_frame, || finish_on_gpu(gpu, chain, converters, oldest));
+                let (planned, finished) = rayon::join(plan_frame, || finish_on_gpu(gpu, chain, oldest));
                 (planned, Some(finished?))
             }
             None => (plan_frame(), None),
@@ -465,9 +466,8 @@ impl<'a> ThermalCamera<'a> {
                 // The last frame: no later submission has read its depth.
                 p.depth = self.read_gpu_depth((p.mid_pose, p.t_mid_s))?;
             }
-            let Self { rig, adc, band, chain, plane, .. } = self;
-            let Integrator::Gpu(gpu) = plane else { return Err(SimError::OutOfOrder("the GPU backend's frame")) };
-            let (done, readback) = finish_on_gpu(gpu, chain, Converters { adc, band, width: rig.camera.width }, &mut p)?;
+            let Integrator::Gpu(gpu) = &mut self.plane else { return Err(SimError::OutOfOrder("the GPU backend's frame")) };
+            let (done, readback) = finish_on_gpu(gpu, &mut self.chain, &mut p)?;
             self.account_readback(readback);
             done
         } else {
@@ -491,8 +491,7 @@ impl<'a> ThermalCamera<'a> {
         let sharp = p.sharp.then(|| self.rig.render_rolling(&p.readout, self.render_index));
         self.render_index += u64::from(p.sharp);
         self.sharp_s += sharp_started.elapsed().as_secs_f64();
-        let converters = Converters { adc: &self.adc, band: self.band, width: self.rig.camera.width };
-        finish(&mut self.chain, converters, p, signal, sharp, (z, cos))
+        finish(&mut self.chain, p, signal, sharp, (z, cos))
     }
 
     /// Runs the CPU focal plane over [readout start, t_next) and returns each pixel's signal.
@@ -545,31 +544,19 @@ struct Readback {
 
 /// Reads frame `p`'s focal plane (and sharp render) back from the device and runs the sensor
 /// chain on it.
-fn finish_on_gpu(
-    gpu: &mut GpuCamera,
-    chain: &mut SensorChain,
-    converters: Converters,
-    p: &mut PendingFrame,
-) -> Result<(CollectedFrame, Readback)> {
+fn finish_on_gpu(gpu: &mut GpuCamera, chain: &mut SensorChain, p: &mut PendingFrame) -> Result<(CollectedFrame, Readback)> {
     let waiting = std::time::Instant::now();
     let samples_before = gpu.samples_taken();
     let (signal, sharp) = gpu.collect_plane()?;
     let readback = Readback { rays: gpu.samples_taken() - samples_before, wait_s: waiting.elapsed().as_secs_f64() };
     let depth = p.depth.take().ok_or(SimError::OutOfOrder("a frame's depth was not read back"))?;
-    Ok((finish(chain, converters, p, signal, sharp, depth), readback))
+    Ok((finish(chain, p, signal, sharp, depth), readback))
 }
 
 /// The sensor chain on frame `p`'s signal, and the collected frame.
-fn finish(
-    chain: &mut SensorChain,
-    converters: Converters,
-    p: &PendingFrame,
-    signal: Vec<f64>,
-    sharp: Option<Vec<f32>>,
-    depth: DepthImages,
-) -> CollectedFrame {
+fn finish(chain: &mut SensorChain, p: &PendingFrame, signal: Vec<f64>, sharp: Option<Vec<f32>>, depth: DepthImages) -> CollectedFrame {
     let input = SignalFrame { k: p.k, frozen: p.frozen, signal: &signal, event: p.event, drift_k: p.drift_k };
-    let counts = chain.counts(converters, &input);
+    let counts = chain.counts(&input);
     let frame = ThermalFrame { readout: p.readout, frozen: p.frozen, signal, offsets: counts.offsets, counts: counts.counts };
     let (exact_z, cos_incidence) = depth;
     CollectedFrame { frame, t_mid_s: p.t_mid_s, mid_pose: p.mid_pose, exact_z, cos_incidence, sharp }
