@@ -222,7 +222,8 @@ fn steady(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_inde
     state[pixel] = sum / f32(params.spp);
 }
 
-// Exact z depth and incidence cosine at the pixel centres from grid[0] (global shutter).
+// Exact z depth and incidence cosine at the pixel centres from grid[0] (global shutter), and
+// z of the plan's ring pixels.
 @compute @workgroup_size(64)
 fn depth(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index) local: u32) {
     let pixel = pixel_index(tile, local);
@@ -238,6 +239,17 @@ fn depth(@builtin(workgroup_id) tile: vec3<u32>, @builtin(local_invocation_index
     }
     outputs[2u * pixel] = z;
     outputs[2u * pixel + 1u] = bitcast<u32>(r.cos_incidence);
+    // The sampling plan's ring beyond the image (at most 2 n_pixels rays), z only, after the
+    // image's pairs.
+    for (var k = pixel; k < params.n_ring; k += params.n_pixels) {
+        let ring_ray = rays[params.n_pixels * (params.spp + 1u) + k].xyz;
+        let hit = trace(pose.p.xyz, rotate(pose.q, ring_ray), pose.p.w);
+        var ring_z = 0x7f800000u;
+        if hit.distance < NO_HIT {
+            ring_z = bitcast<u32>(hit.distance * ring_ray.z);
+        }
+        outputs[2u * params.n_pixels + k] = ring_z;
+    }
 }
 
 // Sharp radiance, each row (or pixel) from its own pose and time in `grid`.

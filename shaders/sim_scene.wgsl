@@ -16,6 +16,7 @@ struct Params {
     shutter_l0: f32, shutter_l1: f32, sky_zenith_k: f32, sky_horizon_k: f32,
     ground_k: f32, reflected_l: f32, air_l: f32, extinction: f32,
     band_len: u32, n_grid: u32, pose_per_pixel: u32, n_pixels: u32,
+    n_ring: u32, pad0: u32, pad1: u32, pad2: u32,
 }
 
 // A node of the skip-link hierarchy (`geometry::Accelerator`); boxes rounded outwards to f32.

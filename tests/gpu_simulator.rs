@@ -15,12 +15,14 @@ use isotherm_sequence::{layout, Sequence};
 use isotherm_sim::generate::{generate, GenerateOptions, GenerateSummary};
 
 /// The medium handheld office orbit of the SLAM tests (1 s) on `scene_table`, rendered on
-/// `backend`, with depth, a row time scaled to keep the 256-row readout, and no bag.
+/// `backend`, with depth, a row time scaled to keep the 256-row readout, and no bag; both
+/// backends take the CPU's default plan ring (wgpu's default has none), so their plans match.
 fn scenario(scene_table: &str, backend: &str, size: [usize; 2]) -> String {
     let extra = format!(
-        "[camera.microbolometer]\ntau_s = 0.008\nline_time_s = {}\n[camera.render]\nbackend = \"{backend}\"\n\
+        "[camera.microbolometer]\ntau_s = 0.008\nline_time_s = {}\nplan_margin_px = {}\n[camera.render]\nbackend = \"{backend}\"\n\
          [depth]\nenabled = true\n[output]\nrosbag = false\n",
-        27.8e-6 * 256.0 / size[1] as f64
+        27.8e-6 * 256.0 / size[1] as f64,
+        size[0].div_ceil(16)
     );
     office_orbit_scenario("gpu-vs-cpu", 1.0, [size[0] as u32, size[1] as u32], &extra)
         .replace("[scene]\nfile = \"builtin:office\"", scene_table)

@@ -259,12 +259,13 @@ fn per_pixel_against_global(scene: &str) -> (f64, f64) {
     (rms_k, ray_ratio)
 }
 
-/// Per-pixel sampling agrees with the global plan within NETD/10 RMS from at least a quarter
-/// fewer rays, on the static office and on the office with a walking person (whose moving
-/// box takes the global count).
+/// Per-pixel sampling agrees with the global plan within NETD/10 RMS from at least a third
+/// fewer rays on the static office (0.594 of them measured; 0.654 before the plan took depth
+/// beyond the image, when the border band took the global count), and a quarter fewer on the
+/// office with a walking person (whose moving box takes the global count; 0.668).
 #[test]
 fn per_pixel_sampling_matches_the_global_plan_with_fewer_rays() {
-    for (scene, max_ray_ratio) in [("builtin:office", 0.75), (concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/office-person.toml"), 0.9)] {
+    for (scene, max_ray_ratio) in [("builtin:office", 0.65), (concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/office-person.toml"), 0.75)] {
         let (rms_k, ray_ratio) = per_pixel_against_global(scene);
         assert!(rms_k < 0.004, "{scene}: RMS difference {rms_k} K");
         assert!(ray_ratio < max_ray_ratio, "{scene}: per-pixel sampling cast {ray_ratio} of the global plan's rays");

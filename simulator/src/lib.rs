@@ -19,6 +19,7 @@ pub mod fpn;
 pub mod generate;
 pub mod gpu;
 pub mod imu;
+mod interval_source;
 pub mod jet;
 pub mod microbolometer;
 pub mod noise;

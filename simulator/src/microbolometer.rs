@@ -52,6 +52,13 @@ pub struct MicrobolometerConfig {
     /// Whether the render count adapts per pixel or for the whole image.
     #[serde(default)]
     pub sampling: Sampling,
+    /// Width of the ring beyond the image whose depth the per-pixel plan also takes, px
+    /// ([`crate::temporal_sampling::PlanMargin`]). Default: 1/16 of the image width on the CPU
+    /// backend (1.2–1.4× faster frames on 2 cores: border pixels no longer take the global count),
+    /// none on wgpu, where the host's plan bounds the frame rate and the ring's 30 % more
+    /// points cost more than the device saves (BENCHMARKS.md, 2026-12-25 second session).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan_margin_px: Option<usize>,
 }
 
 /// `camera.microbolometer.sampling`: how the render count of a frame interval is chosen
@@ -93,6 +100,7 @@ impl Default for MicrobolometerConfig {
             min_samples_per_frame: default_min_samples(),
             max_samples_per_frame: default_max_samples(),
             sampling: Sampling::default(),
+            plan_margin_px: None,
         }
     }
 }
@@ -109,6 +117,9 @@ impl MicrobolometerConfig {
         }
         if !(self.max_motion_px_per_sample > 0.0) {
             return Err(SimError::config(format!("{key}.max_motion_px_per_sample"), "must be positive"));
+        }
+        if self.plan_margin_px.is_some_and(|m| m > 512) {
+            return Err(SimError::config(format!("{key}.plan_margin_px"), "must be at most 512 px"));
         }
         if self.min_samples_per_frame == 0 || self.max_samples_per_frame < self.min_samples_per_frame {
             return Err(SimError::config(
@@ -141,6 +152,12 @@ pub struct Incident {
 pub trait IncidentSource: Sync {
     /// Incident radiance of sub-sample `sub` (pixel·samples_per_pixel + s) at `t_s` in the step.
     fn incident(&self, sub: usize, t_s: f64) -> Incident;
+
+    /// The same at `t_s`, the end of step `j` of `n` equal steps of the interval's pixel steps
+    /// (a source may have prepared those times).
+    fn incident_at_step(&self, sub: usize, _n: u32, _j: u32, t_s: f64) -> Incident {
+        self.incident(sub, t_s)
+    }
 }
 
 /// Bisections that locate an edge crossing: the crossing time is known to h/2⁹.
@@ -304,7 +321,7 @@ impl FocalPlane {
                         for s in 0..spp {
                             let sub = (row * width + col) * spp + s;
                             let old = incident[col * spp + s];
-                            let new = source.incident(sub, t1);
+                            let new = source.incident_at_step(sub, n, j, t1);
                             let probe = |t| source.incident(sub, t);
                             let respond = |pieces: &[Segment]| {
                                 (forced_response(pieces, t1, tau), if read { forced_response(pieces, t_read, tau) } else { 0.0 })

@@ -132,6 +132,16 @@ impl<'a> Renderer<'a> {
         self.trace(origin, dir, t_s, self.config.max_bounces, key, true)
     }
 
+    /// The nearest surface along a ray at time `t_s`: its distance, m (∞ on a miss), and
+    /// |cos| of the incidence angle (0 on a miss) — [`Renderer::primary`]'s `distance_m` and
+    /// `cos_incidence` without the shading and its reflected rays.
+    pub fn first_surface(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, t_s: f64) -> (f64, f64) {
+        match self.scene.intersect(origin, dir, RAY_EPSILON_M, t_s) {
+            Some(hit) => (hit.t, (-dir.dot(&hit.normal)).clamp(0.0, 1.0)),
+            None => (f64::INFINITY, 0.0),
+        }
+    }
+
     fn background(&self, dir: &Vector3<f64>) -> f64 {
         self.band.radiance(self.scene.environment.background_k(dir))
     }

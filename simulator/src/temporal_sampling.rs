@@ -12,14 +12,17 @@
 //!   interval's largest image motion F of it (or by what enters from outside the view), so the
 //!   count of pixel i is the largest need within a window of radius 2F + 2 around it (2F: the
 //!   depth frame is half an interval old and the flow of the window's points is itself
-//!   sampled), and the band of the global bound's motion along the border takes the global
-//!   count. Where the plan cannot be made — no depth frame yet, objects that move on their own
-//!   (their motion is not in the camera's flow), a point behind the camera — it falls back to
-//!   the global count for those pixels or the whole image. Invariant: every pixel's count lies
-//!   in [min_samples_per_frame, global count]; with the global plan the integration is bit for
+//!   sampled). The depth frame also covers a ring [`PlanMargin`] beyond the image (on the CPU
+//!   backend 1/16 of its width by default), so what enters the view is known too; only the
+//!   band of the global bound's motion along the outer edge of that ring — inside the image
+//!   where the motion outruns the ring — takes the global count. Where the plan cannot be made — no depth frame yet, objects that
+//!   move on their own (their motion is not in the camera's flow), a point behind the camera,
+//!   a ring pixel the lens model cannot map — it falls back to the global count for those
+//!   pixels or the whole image. Invariant: every pixel's count lies in
+//!   [min_samples_per_frame, global count]; with the global plan the integration is bit for
 //!   bit the former render-by-render one.
 
-use crate::camera::{PinholeRadtan, RayTable};
+use crate::camera::PinholeRadtan;
 use crate::microbolometer::{step_time, MicrobolometerConfig, Sampling};
 use crate::rolling_shutter::Readout;
 use crate::thermal_camera::CameraRig;
@@ -60,6 +63,61 @@ pub struct DepthSnapshot {
     pub world_from_camera: Pose,
     /// z (optical axis) of the surface at each pixel centre, m; ∞ where the ray misses.
     pub depth_m: Vec<f32>,
+    /// z of the ring pixels beyond the image, in [`PlanMargin::ring`]'s order.
+    pub margin_depth_m: Vec<f32>,
+}
+
+/// Pixels beyond the image whose depth is taken with each depth frame, for the plan: a ring
+/// `margin_px` wide around the image, so the points that can enter the view during an
+/// interval are known rather than assumed to move at the global bound. A ring pixel is kept
+/// where its ray projects back onto it (the distortion model is only trusted where it
+/// inverts); the others are unknown to the plan.
+#[derive(Debug, Clone)]
+pub struct PlanMargin {
+    /// Ring width, px.
+    pub margin_px: usize,
+    /// Columns of the extended grid (the image and the ring).
+    pub width: usize,
+    /// Rows of the extended grid.
+    pub height: usize,
+    /// Extended-grid index and camera-frame centre ray of each kept ring pixel.
+    pub ring: Vec<(usize, Vector3<f64>)>,
+    /// Centre ray of every extended-grid pixel (None: a ring pixel not kept).
+    rays: Vec<Option<Vector3<f64>>>,
+    /// Position in `ring` of every extended-grid pixel (`u32::MAX`: an image pixel or one not
+    /// kept).
+    ring_slot: Vec<u32>,
+}
+
+impl PlanMargin {
+    /// The ring of `camera` (pixel-centre rays `centre`), `margin_px` wide (0: none).
+    pub fn new(camera: &PinholeRadtan, centre: &[Vector3<f64>], margin_px: usize) -> Self {
+        let (width, height) = (camera.width + 2 * margin_px, camera.height + 2 * margin_px);
+        let rays: Vec<Option<Vector3<f64>>> = (0..width * height)
+            .into_par_iter()
+            .map(|i| {
+                let (col, row) = ((i % width) as isize - margin_px as isize, (i / width) as isize - margin_px as isize);
+                if (0..camera.width as isize).contains(&col) && (0..camera.height as isize).contains(&row) {
+                    return Some(centre[row as usize * camera.width + col as usize]);
+                }
+                let (u, v) = (col as f64, row as f64);
+                let ray = camera.ray(u, v);
+                let back = camera.project(&ray)?;
+                (ray.iter().all(|c| c.is_finite()) && (back.0 - u).abs() < 1e-3 && (back.1 - v).abs() < 1e-3).then_some(ray)
+            })
+            .collect();
+        let inside = |i: usize| {
+            let (row, col) = (i / width, i % width);
+            (margin_px..margin_px + camera.height).contains(&row) && (margin_px..margin_px + camera.width).contains(&col)
+        };
+        let ring: Vec<(usize, Vector3<f64>)> =
+            rays.iter().enumerate().filter(|(i, _)| !inside(*i)).filter_map(|(i, ray)| ray.map(|r| (i, r))).collect();
+        let mut ring_slot = vec![u32::MAX; width * height];
+        for (slot, &(index, _)) in ring.iter().enumerate() {
+            ring_slot[index] = slot as u32;
+        }
+        Self { margin_px, width, height, ring, rays, ring_slot }
+    }
 }
 
 /// Times at which the flow of a point is sampled over an interval (the global bound's five).
@@ -113,8 +171,8 @@ pub struct PlanInputs<'a> {
     pub config: &'a MicrobolometerConfig,
     /// Intrinsics.
     pub camera: &'a PinholeRadtan,
-    /// Pixel-centre rays.
-    pub rays: &'a RayTable,
+    /// The image's and the ring's pixel-centre rays.
+    pub margin: &'a PlanMargin,
     /// The camera's trajectory.
     pub trajectory: &'a Trajectory,
     /// The last depth frame.
@@ -127,16 +185,15 @@ pub struct PlanInputs<'a> {
 /// Per-pixel render counts for the interval [t0_s, t1_s] (see the module documentation);
 /// `global` is the global bound.
 pub fn per_pixel_steps(inputs: &PlanInputs, t0_s: f64, t1_s: f64, global: usize) -> Vec<u32> {
-    let PlanInputs { config, camera, rays, trajectory, snapshot, moving_bounds } = *inputs;
+    let PlanInputs { config, camera, margin, trajectory, snapshot, moving_bounds } = *inputs;
     let (w, h) = (camera.width, camera.height);
     let n = w * h;
     let floor = config.min_samples_per_frame.min(global);
-    if global <= floor || snapshot.depth_m.len() != n {
+    if global <= floor || snapshot.depth_m.len() != n || snapshot.margin_depth_m.len() != margin.ring.len() {
         return vec![global as u32; n];
     }
     let cameras_from_world: Vec<Pose> =
         (0..FLOW_SAMPLES).map(|k| trajectory.pose(t0_s + (t1_s - t0_s) * k as f64 / (FLOW_SAMPLES - 1) as f64).inverse()).collect();
-    let segments = (FLOW_SAMPLES - 1) as f64;
     let cameras: Vec<CameraFromSnapshot> = cameras_from_world
         .iter()
         .map(|camera_from_world| {
@@ -147,24 +204,18 @@ pub fn per_pixel_steps(inputs: &PlanInputs, t0_s: f64, t1_s: f64, global: usize)
             }
         })
         .collect();
-    let motions: Vec<Option<PointMotion>> =
-        (0..n).into_par_iter().map(|i| point_motion(camera, &rays.centre[i], snapshot.depth_m[i], &cameras)).collect();
-    let largest_flow_px = motions.par_iter().flatten().map(|m| m.path_px).reduce(|| 0.0, f64::max);
-    let need = motions
-        .par_iter()
-        .map(|m| match m {
-            Some(m) => ((segments * m.largest_segment_px / config.max_motion_px_per_sample).ceil() as usize).clamp(floor, global) as u32,
-            None => global as u32,
-        })
-        .collect::<Vec<u32>>();
+    let (ew, eh, m) = (margin.width, margin.height, margin.margin_px);
+    let (need, largest_flow_px) = point_needs(inputs, &cameras, floor, global);
     let radius = (2.0 * largest_flow_px).ceil() as usize + 2;
-    let mut steps = dilate(&need, w, h, radius);
+    let dilated = dilate(&need, ew, eh, radius);
+    // Within `border` of the extended grid's edge, points from beyond it may arrive.
     let border = ((global as f64 * config.max_motion_px_per_sample).ceil() as usize).max(radius);
+    let mut steps = vec![0u32; n];
     steps.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
+        let r = row + m;
         for (col, value) in line.iter_mut().enumerate() {
-            if row < border || col < border || row + border >= h || col + border >= w {
-                *value = global as u32;
-            }
+            let c = col + m;
+            *value = if r < border || c < border || r + border >= eh || c + border >= ew { global as u32 } else { dilated[r * ew + c] };
         }
     });
     for bounds in moving_bounds {
@@ -181,6 +232,46 @@ pub fn per_pixel_steps(inputs: &PlanInputs, t0_s: f64, t1_s: f64, global: usize)
         }
     }
     steps
+}
+
+/// Each extended-grid point's render count from its own motion over the interval (the
+/// global count where its motion is unknown), and, in the same pass, the largest flow of all.
+fn point_needs(inputs: &PlanInputs, cameras: &[CameraFromSnapshot], floor: usize, global: usize) -> (Vec<u32>, f64) {
+    let PlanInputs { config, camera, margin, snapshot, .. } = *inputs;
+    let (w, h) = (camera.width, camera.height);
+    let (ew, m) = (margin.width, margin.margin_px);
+    let segments = (FLOW_SAMPLES - 1) as f64;
+    // z of an extended-grid pixel: the image's, or the ring's.
+    let depth_at = |i: usize| {
+        let (row, col) = (i / ew, i % ew);
+        if (m..m + h).contains(&row) && (m..m + w).contains(&col) {
+            snapshot.depth_m[(row - m) * w + col - m]
+        } else {
+            snapshot.margin_depth_m.get(margin.ring_slot[i] as usize).copied().unwrap_or(f32::NAN)
+        }
+    };
+    let mut need = vec![0u32; ew * margin.height];
+    let largest_flow_px = need
+        .par_chunks_mut(ew)
+        .enumerate()
+        .map(|(row, line)| {
+            let mut largest = 0.0f64;
+            for (col, value) in line.iter_mut().enumerate() {
+                let i = row * ew + col;
+                let motion = margin.rays[i].as_ref().and_then(|ray| point_motion(camera, ray, depth_at(i), cameras));
+                *value = match motion {
+                    Some(motion) => {
+                        largest = largest.max(motion.path_px);
+                        ((segments * motion.largest_segment_px / config.max_motion_px_per_sample).ceil() as usize).clamp(floor, global)
+                            as u32
+                    }
+                    None => global as u32,
+                };
+            }
+            largest
+        })
+        .reduce(|| 0.0, f64::max);
+    (need, largest_flow_px)
 }
 
 /// One interval's temporal sampling.
@@ -218,7 +309,7 @@ pub fn plan_interval(rig: &CameraRig, config: &MicrobolometerConfig, state: &Pla
         (Some(snapshot), Sampling::PerPixel) => {
             let moving_bounds = rig.renderer.scene.moving_bounds(snapshot.time_s, t_next);
             let inputs =
-                PlanInputs { config, camera, rays: &rig.rays, trajectory: rig.trajectory, snapshot, moving_bounds: &moving_bounds };
+                PlanInputs { config, camera, margin: &rig.margin, trajectory: rig.trajectory, snapshot, moving_bounds: &moving_bounds };
             per_pixel_steps(&inputs, t_k, t_next, global)
         }
         _ => vec![global as u32; camera.width * camera.height],
@@ -315,6 +406,29 @@ fn sliding_max(line: &[u32], radius: usize, out: &mut [u32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::camera::CameraGeometryConfig;
+
+    #[test]
+    fn the_plan_ring_surrounds_the_image_and_its_rays_land_on_their_pixels() {
+        let geometry = CameraGeometryConfig { width: 64, height: 48, ..Default::default() };
+        let camera = PinholeRadtan::from_config(&geometry).unwrap();
+        let centre: Vec<Vector3<f64>> = (0..64 * 48).map(|i| camera.ray((i % 64) as f64, (i / 64) as f64)).collect();
+        let margin = PlanMargin::new(&camera, &centre, 4);
+        assert_eq!((margin.margin_px, margin.width, margin.height), (4, 72, 56));
+        assert_eq!(margin.ring.len(), 72 * 56 - 64 * 48, "every ring pixel of a mild lens is kept");
+        for &(index, ray) in &margin.ring {
+            let (u, v) = ((index % 72) as f64 - 4.0, (index / 72) as f64 - 4.0);
+            assert!(!((0.0..64.0).contains(&u) && (0.0..48.0).contains(&v)), "({u}, {v}) is inside the image");
+            let (pu, pv) = camera.project(&(ray * 2.0)).unwrap();
+            assert!((pu - u).abs() < 1e-3 && (pv - v).abs() < 1e-3, "({u}, {v}) -> ({pu}, {pv})");
+        }
+        let none = PlanMargin::new(&camera, &centre, 0);
+        assert_eq!((none.margin_px, none.width, none.height, none.ring.len()), (0, 64, 48, 0));
+        // A lens whose model folds back beyond the image: the ring keeps only what inverts.
+        let folded = PinholeRadtan::from_config(&CameraGeometryConfig { distortion: [-1.5, 0.0, 0.0, 0.0], ..geometry }).unwrap();
+        let kept = PlanMargin::new(&folded, &centre, 4).ring.len();
+        assert!(kept < 72 * 56 - 64 * 48, "{kept} ring pixels kept through a folding lens");
+    }
 
     #[test]
     fn dilation_takes_the_largest_value_of_the_square_window() {

@@ -8,7 +8,8 @@ use crate::camera::{PinholeRadtan, RayTable};
 use crate::error::{Result, SimError};
 use crate::fpn::FixedPatternNoise;
 use crate::gpu::{GpuCamera, IntervalPlan, ShutterSpan};
-use crate::microbolometer::{FocalPlane, Incident, IncidentSource};
+use crate::interval_source::IntervalSource;
+use crate::microbolometer::{FocalPlane, Incident, Sampling};
 use crate::noise::TemporalNoise;
 use crate::nuc::{NucController, NucEvent, SensorTemperature};
 use crate::radiometry::BandRadiance;
@@ -17,7 +18,7 @@ use crate::rolling_shutter::Readout;
 use crate::scenario::CameraConfig;
 use crate::scene::Scene;
 use crate::sensor_chain::{SensorChain, SignalFrame};
-use crate::temporal_sampling::{plan_interval, DepthSnapshot, PlanState};
+use crate::temporal_sampling::{plan_interval, DepthSnapshot, PlanMargin, PlanState};
 use crate::trajectory::Trajectory;
 use isotherm_sequence::calibration::pose_to_matrix;
 use isotherm_sequence::{CameraCalibration, Pose, ThermalCalibration};
@@ -29,6 +30,8 @@ pub struct CameraRig<'a> {
     pub camera: PinholeRadtan,
     /// Precomputed rays.
     pub rays: RayTable,
+    /// The ring beyond the image whose depth the sampling plan also takes.
+    pub margin: PlanMargin,
     /// Shading.
     pub renderer: Renderer<'a>,
     /// The trajectory.
@@ -37,7 +40,7 @@ pub struct CameraRig<'a> {
 
 impl CameraRig<'_> {
     /// Incident radiance of sub-pixel sample `sub` (pixel·spp + s).
-    fn incident(&self, sub: usize, pose: &Pose, t_s: f64, render_index: u64) -> Incident {
+    pub(crate) fn incident(&self, sub: usize, pose: &Pose, t_s: f64, render_index: u64) -> Incident {
         let subs = self.rays.samples.len() as u64;
         let dir = pose.rotation * self.rays.samples[sub];
         let hit = self.renderer.primary(&pose.translation.vector, &dir, t_s, render_index * subs + sub as u64);
@@ -78,62 +81,28 @@ impl CameraRig<'_> {
         image
     }
 
-    /// Exact depth (z) and incidence cosine at the pixel centres, global shutter.
+    /// Exact depth (z) of the plan's ring pixels ([`PlanMargin::ring`]), global shutter.
+    pub fn render_margin_depth(&self, pose: &Pose, t_s: f64) -> Vec<f32> {
+        self.margin
+            .ring
+            .par_iter()
+            .map(|(_, ray)| (self.renderer.first_surface(&pose.translation.vector, &(pose.rotation * ray), t_s).0 * ray.z) as f32)
+            .collect()
+    }
+
+    /// Exact depth (z) and incidence cosine at the pixel centres, global shutter (geometry
+    /// only: no shading, no reflected rays).
     pub fn render_depth(&self, pose: &Pose, t_s: f64) -> (Vec<f32>, Vec<f32>) {
-        let n = self.camera.width * self.camera.height;
-        let results: Vec<(f32, f32)> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let ray = self.rays.centre[i];
-                let hit = self.renderer.primary(&pose.translation.vector, &(pose.rotation * ray), t_s, u64::MAX - i as u64);
-                ((hit.distance_m * ray.z) as f32, hit.cos_incidence as f32)
+        let results: Vec<(f32, f32)> = self
+            .rays
+            .centre
+            .par_iter()
+            .map(|ray| {
+                let (distance_m, cos_incidence) = self.renderer.first_surface(&pose.translation.vector, &(pose.rotation * ray), t_s);
+                ((distance_m * ray.z) as f32, cos_incidence as f32)
             })
             .collect();
         results.into_iter().unzip()
-    }
-}
-
-/// Surface key of the closed shutter.
-const SHUTTER_SURFACE: u64 = u64::MAX;
-
-/// The scene as seen during one frame interval: the camera pose at the fine grid of the
-/// interval's global render count (exact trajectory poses), interpolated (lerp/slerp) between
-/// them — a step of the grid is a few ms, far below the trajectory's bandwidth.
-struct IntervalSource<'a, F: Fn(f64) -> Option<f64> + Sync> {
-    rig: &'a CameraRig<'a>,
-    /// Grid times, `poses.len()` of them; the first is the interval's start.
-    times: Vec<f64>,
-    poses: Vec<Pose>,
-    /// Render index of the grid's first step (hemisphere sampling keys).
-    first_render_index: u64,
-    shutter: &'a F,
-}
-
-impl<F: Fn(f64) -> Option<f64> + Sync> IntervalSource<'_, F> {
-    /// The grid step [times[a], times[a + 1]] holding `t_s` (its right end included).
-    fn grid_step(&self, t_s: f64) -> usize {
-        let last = self.times.len() - 2;
-        let span = self.times[last + 1] - self.times[0];
-        let mut a = (((t_s - self.times[0]) / span * (last + 1) as f64) as usize).min(last);
-        while a > 0 && t_s <= self.times[a] {
-            a -= 1;
-        }
-        while a < last && t_s > self.times[a + 1] {
-            a += 1;
-        }
-        a
-    }
-}
-
-impl<F: Fn(f64) -> Option<f64> + Sync> IncidentSource for IntervalSource<'_, F> {
-    fn incident(&self, sub: usize, t_s: f64) -> Incident {
-        if let Some(radiance) = (self.shutter)(t_s) {
-            return Incident { radiance, surface: SHUTTER_SURFACE };
-        }
-        let a = self.grid_step(t_s);
-        let (t0, t1) = (self.times[a], self.times[a + 1]);
-        let pose = if t_s >= t1 { self.poses[a + 1] } else { self.poses[a].lerp_slerp(&self.poses[a + 1], (t_s - t0) / (t1 - t0)) };
-        self.rig.incident(sub, &pose, t_s, self.first_render_index + a as u64)
     }
 }
 
@@ -246,8 +215,15 @@ impl<'a> ThermalCamera<'a> {
     ) -> Result<Self> {
         let camera = PinholeRadtan::from_config(&config.geometry())?;
         let rays = RayTable::new(&camera, config.render.subpixel_grid);
+        let margin_px = match (config.microbolometer.sampling, config.microbolometer.plan_margin_px, config.render.backend) {
+            (Sampling::Global, _, _) => 0,
+            (Sampling::PerPixel, Some(margin_px), _) => margin_px,
+            (Sampling::PerPixel, None, RenderBackend::Cpu) => camera.width.div_ceil(16),
+            (Sampling::PerPixel, None, RenderBackend::Wgpu) => 0,
+        };
+        let margin = PlanMargin::new(&camera, &rays.centre, margin_px);
         let renderer = Renderer::new(scene, band, config.render.clone(), seed);
-        let rig = CameraRig { camera, rays, renderer, trajectory };
+        let rig = CameraRig { camera, rays, margin, renderer, trajectory };
         let adc = Adc::new(&config.adc, band)?;
         let n_pixels = camera.width * camera.height;
         let sensor = SensorTemperature::new(&config.sensor_temperature, duration_s + 1.0, seed)?;
@@ -262,7 +238,7 @@ impl<'a> ThermalCamera<'a> {
             }
             RenderBackend::Wgpu => {
                 let size = [camera.width, camera.height];
-                let mut gpu = GpuCamera::new(scene, band, &rig.rays, size, &config.render, &config.microbolometer)?;
+                let mut gpu = GpuCamera::new(scene, band, &rig.rays, &rig.margin, size, &config.render, &config.microbolometer)?;
                 gpu.steady(&initial_pose, 0.0)?;
                 Integrator::Gpu(Box::new(gpu))
             }
@@ -287,6 +263,11 @@ impl<'a> ThermalCamera<'a> {
             sharp_s: 0.0,
             pending: std::collections::VecDeque::new(),
         })
+    }
+
+    /// The last depth frame the sampling plan holds (the image's and the plan ring's z).
+    pub fn last_depth(&self) -> Option<&DepthSnapshot> {
+        self.last_depth.as_ref()
     }
 
     /// Radiance → counts of this camera.
@@ -441,16 +422,17 @@ impl<'a> ThermalCamera<'a> {
             return Ok(None);
         }
         let depth = gpu.read_depth()?;
-        self.note_depth(&depth.0, depth_at);
-        Ok(Some(depth))
+        self.note_depth(&depth.z, depth.margin_z, depth_at);
+        Ok(Some((depth.z, depth.cos_incidence)))
     }
 
-    /// Keeps a frame's exact depth `z` (taken from `depth_at` = (pose, time)) for the next
-    /// frame's sampling plan and depth bound.
-    fn note_depth(&mut self, z: &[f32], depth_at: (Pose, f64)) {
-        self.primary_rays += z.len() as u64;
+    /// Keeps a frame's exact depth `z` and the ring's `margin_z` (taken from `depth_at` =
+    /// (pose, time)) for the next frame's sampling plan and depth bound.
+    fn note_depth(&mut self, z: &[f32], margin_z: Vec<f32>, depth_at: (Pose, f64)) {
+        self.primary_rays += (z.len() + margin_z.len()) as u64;
         self.min_depth_m = f64::from(z.iter().copied().filter(|z| z.is_finite() && *z > 0.0).fold(f32::INFINITY, f32::min).min(50.0));
-        self.last_depth = Some(DepthSnapshot { time_s: depth_at.1, world_from_camera: depth_at.0, depth_m: z.to_vec() });
+        self.last_depth =
+            Some(DepthSnapshot { time_s: depth_at.1, world_from_camera: depth_at.0, depth_m: z.to_vec(), margin_depth_m: margin_z });
     }
 
     /// Finishes the oldest submitted frame: its signal (rendered now on the CPU backend, read
@@ -485,7 +467,8 @@ impl<'a> ThermalCamera<'a> {
         let signal = self.integrate_on_cpu(&p.readout, p.t_next, p.event);
         let depth_started = std::time::Instant::now();
         let (z, cos) = self.rig.render_depth(&p.mid_pose, p.t_mid_s);
-        self.note_depth(&z, (p.mid_pose, p.t_mid_s));
+        let margin_z = self.rig.render_margin_depth(&p.mid_pose, p.t_mid_s);
+        self.note_depth(&z, margin_z, (p.mid_pose, p.t_mid_s));
         let sharp_started = std::time::Instant::now();
         self.depth_s += (sharp_started - depth_started).as_secs_f64();
         let sharp = p.sharp.then(|| self.rig.render_rolling(&p.readout, self.render_index));
@@ -499,7 +482,7 @@ impl<'a> ThermalCamera<'a> {
         let planning = std::time::Instant::now();
         let Integrator::Cpu(plane) = &mut self.plane else { unreachable!("the CPU backend's integration") };
         let state = PlanState { last_depth: self.last_depth.as_ref(), min_depth_m: self.min_depth_m, plane_time_s: plane.time_s() };
-        let plan = plan_interval(&self.rig, &self.config.microbolometer, &state, readout, t_next);
+        let mut plan = plan_interval(&self.rig, &self.config.microbolometer, &state, readout, t_next);
         self.plan_s += planning.elapsed().as_secs_f64();
         let integrating = std::time::Instant::now();
         let t_k = readout.first_row_s;
@@ -510,9 +493,10 @@ impl<'a> ThermalCamera<'a> {
         let mut signal = vec![f64::NAN; self.rig.camera.width * self.rig.camera.height];
         let shutter = |t: f64| event.covers(t).then(|| band.radiance(sensor.at(t)));
         let first_render_index = self.render_index - u64::from(n);
-        let source = IntervalSource { rig: &self.rig, times: plan.times, poses: plan.poses, first_render_index, shutter: &shutter };
+        let steps = std::mem::take(&mut plan.steps);
+        let source = IntervalSource::new(&self.rig, plan, first_render_index, &shutter, (t_k, t_next));
         let samples_before = plane.samples_taken();
-        plane.advance(t_k, t_next, &plan.steps, n, readout, &source, &mut signal);
+        plane.advance(t_k, t_next, &steps, n, readout, &source, &mut signal);
         self.primary_rays += plane.samples_taken() - samples_before;
         self.integrate_s += integrating.elapsed().as_secs_f64();
         signal

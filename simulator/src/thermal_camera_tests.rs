@@ -37,6 +37,9 @@ freeze_s = 0.04
 enabled = true
 "#;
 
+/// The plan ring both backends take in these tests (the CPU backend's default at 32 px).
+const PLAN_MARGIN: &str = "[camera.microbolometer]\nplan_margin_px = 2\n";
+
 /// What a collected frame holds, compared bit for bit.
 #[derive(Debug, PartialEq)]
 struct FrameOutputs {
@@ -54,7 +57,7 @@ fn frames(backend: &str, ahead: usize) -> Vec<FrameOutputs> {
 
 /// Runs `f` on a camera of [`SCENARIO`] rendering on `backend`.
 fn with_camera<T>(backend: &str, f: impl FnOnce(&mut ThermalCamera) -> T) -> T {
-    let text = format!("{SCENARIO}\n[camera.render]\nbackend = \"{backend}\"\n");
+    let text = format!("{SCENARIO}\n{PLAN_MARGIN}[camera.render]\nbackend = \"{backend}\"\n");
     let loaded = LoadedScenario::from_text(Path::new("pipeline.toml"), text).unwrap();
     let scenario = &loaded.scenario;
     let scene = load_scene(scenario, &loaded).unwrap();
@@ -107,6 +110,31 @@ fn frames_are_the_same_whether_submitted_one_two_or_three_ahead() {
 #[test]
 fn gpu_frames_are_the_same_whether_submitted_one_two_or_three_ahead() {
     assert_independent_of_submission("wgpu");
+}
+
+/// The plan ring's depth after two frames on `backend`.
+fn ring_depth(backend: &str) -> Vec<f32> {
+    with_camera(backend, |camera| {
+        for k in 0..2 {
+            camera.submit(k, false).unwrap();
+            camera.collect().unwrap();
+        }
+        camera.last_depth().unwrap().margin_depth_m.clone()
+    })
+}
+
+/// The depth beyond the image that the sampling plan reads comes from the GPU's depth kernel
+/// on that backend: it equals the CPU's within f32 rounding (lavapipe in CI).
+#[test]
+fn the_gpu_renders_the_plan_ring_as_the_cpu_does() {
+    let (cpu, gpu) = (ring_depth("cpu"), ring_depth("wgpu"));
+    // 32×24 with a 2-pixel ring: 36 × 28 − 32 × 24 pixels.
+    assert_eq!(cpu.len(), 36 * 28 - 32 * 24);
+    assert_eq!(gpu.len(), cpu.len());
+    let finite = cpu.iter().filter(|z| z.is_finite()).count();
+    assert!(finite > cpu.len() / 2, "{finite} of {} ring rays hit the office", cpu.len());
+    let apart = cpu.iter().zip(&gpu).filter(|(a, b)| !(a == b || (*a - *b).abs() <= 1e-4 * a.abs())).count();
+    assert!(apart <= cpu.len() / 100, "{apart} of {} ring depths differ", cpu.len());
 }
 
 #[test]

@@ -22,6 +22,7 @@ use crate::radiometry::BandRadiance;
 use crate::render::RenderConfig;
 use crate::rolling_shutter::Readout;
 use crate::scene::Scene;
+use crate::temporal_sampling::PlanMargin;
 use crate::trajectory::Trajectory;
 use buffers::{filled, storage, Shared, Slot, SlotId, Timer, TIMER_BYTES};
 use bytemuck::{Pod, Zeroable};
@@ -83,6 +84,8 @@ struct Params {
     n_grid: u32,
     pose_per_pixel: u32,
     n_pixels: u32,
+    n_ring: u32,
+    pad: [u32; 3],
 }
 
 #[repr(C)]
@@ -111,6 +114,16 @@ pub struct ShutterSpan {
     pub radiance_start: f64,
     /// Its radiance at the interval's end.
     pub radiance_end: f64,
+}
+
+/// A depth render read back ([`GpuCamera::read_depth`]).
+pub struct DepthRead {
+    /// z at each pixel centre, m (∞: miss).
+    pub z: Vec<f32>,
+    /// Incidence cosine at each pixel centre.
+    pub cos_incidence: Vec<f32>,
+    /// z at each ring pixel of the plan ([`PlanMargin::ring`]).
+    pub margin_z: Vec<f32>,
 }
 
 /// One frame interval's work for [`GpuCamera::submit_plane`].
@@ -169,6 +182,7 @@ impl GpuCamera {
         scene: &Scene,
         band: &BandRadiance,
         rays: &RayTable,
+        margin: &PlanMargin,
         size: [usize; 2],
         render: &RenderConfig,
         sensor: &MicrobolometerConfig,
@@ -199,9 +213,23 @@ impl GpuCamera {
             extinction: env.extinction_per_m as f32,
             band_len: packed.band_len,
             n_pixels: n_pixels as u32,
+            n_ring: margin.ring.len() as u32,
             ..Params::default()
         };
-        let ray_data: Vec<[f32; 4]> = rays.samples.iter().chain(&rays.centre).map(|r| [r.x as f32, r.y as f32, r.z as f32, 0.0]).collect();
+        if margin.ring.len() > 2 * n_pixels {
+            return Err(SimError::Gpu(format!(
+                "a {}-pixel plan ring does not fit the depth readback of {n_pixels} pixels",
+                margin.ring.len()
+            )));
+        }
+        // Sub-pixel rays, centre rays, then the plan ring's rays (the depth kernel's).
+        let ray_data: Vec<[f32; 4]> = rays
+            .samples
+            .iter()
+            .chain(&rays.centre)
+            .chain(margin.ring.iter().map(|(_, ray)| ray))
+            .map(|r| [r.x as f32, r.y as f32, r.z as f32, 0.0])
+            .collect();
         // The interval's grid; one pose per row (per pixel where columns are read apart) of the
         // sharp render; one pose of the depth render.
         let per_pixel_poses = if sensor.pixel_time_s > 0.0 { n_pixels } else { 0 };
@@ -339,7 +367,7 @@ impl GpuCamera {
         let n = self.n_pixels;
         match kernel {
             Kernel::Advance => n + 2 * self.tiles(),
-            Kernel::Depth => 2 * n,
+            Kernel::Depth => 2 * n + self.base.n_ring as usize,
             Kernel::Sharp | Kernel::Steady => n,
         }
     }
@@ -415,11 +443,13 @@ impl GpuCamera {
     }
 
     /// Waits for the queued depth render: z depth (∞ where the ray misses) and incidence cosine
-    /// at the pixel centres.
-    pub fn read_depth(&mut self) -> Result<(Vec<f32>, Vec<f32>)> {
+    /// at the pixel centres, and z of the plan's ring pixels.
+    pub fn read_depth(&mut self) -> Result<DepthRead> {
         let submission = self.pending_depth.take().ok_or(SimError::OutOfOrder("no queued depth render to read"))?;
         let words = self.read(submission, &[(self.readback(SlotId::Depth, 0), self.result_words(Kernel::Depth))])?.concat();
-        Ok(words.chunks_exact(2).map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip())
+        let (image, ring) = words.split_at(2 * self.n_pixels);
+        let (z, cos_incidence) = image.chunks_exact(2).map(|r| (f32::from_bits(r[0]), f32::from_bits(r[1]))).unzip();
+        Ok(DepthRead { z, cos_incidence, margin_z: ring.iter().map(|&w| f32::from_bits(w)).collect() })
     }
 
     /// Device time of the advances and sharp renders collected so far, s, from timestamps at

@@ -258,9 +258,21 @@ impl Material {
     }
 }
 
+/// ⌊x⌋ without the libm call `f64::floor` makes on the x86-64 baseline (no SSE4.1 rounding
+/// instruction; it was 1.3 % of a CPU frame): exact for |x| < 2⁶³, the lattice's range.
+#[inline]
+fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// Trilinearly interpolated lattice noise in [-1, 1] with smoothstep weights.
 fn value_noise(p: &Vector3<f64>, stream: RandomStream) -> f64 {
-    let cell = p.map(f64::floor);
+    let cell = p.map(floor);
     let f = p - cell;
     let smooth = f.map(|x| x * x * (3.0 - 2.0 * x));
     let lattice = |dx: i64, dy: i64, dz: i64| {
@@ -281,6 +293,16 @@ fn value_noise(p: &Vector3<f64>, stream: RandomStream) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_lattice_floor_is_f64_floor() {
+        let stream = RandomStream::new(5, crate::rng::Stream::Hemisphere);
+        let edges = [0.0, -0.0, 1.0, -1.0, 0.5, -0.5, 1e-300, -1e-300, 4503599627370495.5, -4503599627370495.5, 1e15, -1e15];
+        let draws = (0..10_000u64).map(|i| (stream.uniform(i) - 0.5) * 10f64.powi((i % 12) as i32));
+        for x in edges.into_iter().chain(draws) {
+            assert_eq!(floor(x), x.floor(), "{x}");
+        }
+    }
 
     fn material(temperature: TemperatureConfig, dir: &Path) -> Result<Material> {
         let config = MaterialConfig { emissivity: 0.9, grazing_exponent: 0.0, reflection: Reflection::Diffuse, temperature, heating: None };
