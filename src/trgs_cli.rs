@@ -37,11 +37,11 @@ pub fn load_config(options: &SlamOptions) -> Result<TrgsConfig> {
 
 fn frames_csv(output: &TrgsOutput) -> String {
     let mut text =
-        String::from("frame,timestamp_ns,iterations,converged,residual,covered,lost,keyframe,relocalised,motion_model,imu_initialised,gaussians,tracking_ms,mapping_ms\n");
+        String::from("frame,timestamp_ns,iterations,converged,residual,covered,lost,keyframe,relocalised,motion_model,imu_initialised,gaussians,median_depth,tracking_ms,mapping_ms\n");
     for f in &output.frames {
         let _ = writeln!(
             text,
-            "{},{},{},{},{:.6},{:.4},{},{},{},{},{},{},{:.2},{:.1}",
+            "{},{},{},{},{:.6},{:.4},{},{},{},{},{},{},{:.4},{:.2},{:.1}",
             f.frame,
             f.timestamp_ns,
             f.iterations,
@@ -54,6 +54,7 @@ fn frames_csv(output: &TrgsOutput) -> String {
             u8::from(f.motion_model),
             u8::from(f.imu_initialised),
             f.gaussians,
+            f.median_depth,
             f.tracking_ms,
             f.mapping_ms
         );

@@ -249,6 +249,18 @@ pub struct MappingParams {
     pub max_new_gaussians: usize,
     /// No new Gaussians when fewer than this fraction of pixels need them.
     pub skip_new_fraction: f64,
+    /// New Gaussians' depths are drawn log-uniformly over [m / s, m·s] around the keyframe's
+    /// median rendered depth m (1: all at m, the official code). Default 3, a deviation:
+    /// with every new Gaussian at m the map's depth of newly seen surfaces only follows the
+    /// median of what is already mapped, and mapping cannot move a Gaussian whose parallax
+    /// error exceeds its footprint, so the local scale drifts with the scene's depth (measured
+    /// on the 320×256 indoor medium walk, sharp mode: the map's median depth fell ×0.6 while
+    /// the true one rose ×1.8 through the turn at 7.5–9.5 s, and the estimate slowed to
+    /// 0.3× the true speed). Hypotheses over a range let mapping keep those that agree
+    /// across views: over the first 10 s of three walks the Sim(3) ATE fell from 19.9 / 16.5
+    /// / 64.5 cm (indoor medium / slow / outdoor) to 10.2 / 12.3 / 45.0 cm at s = 3
+    /// (BENCHMARKS.md, TRGS-SLAM, "new Gaussians over a range of depths").
+    pub new_depth_spread: f64,
     /// Prune Gaussians below this opacity (at every refinement).
     pub prune_opacity: f64,
     /// Split Gaussians whose mean image-plane gradient exceeds this.
@@ -303,6 +315,7 @@ impl Default for MappingParams {
             back_project_alpha: 0.95,
             max_new_gaussians: 5000,
             skip_new_fraction: 0.02,
+            new_depth_spread: 3.0,
             prune_opacity: 0.01,
             grow_grad2d: 4e-4,
             refine_every: 2000,
@@ -580,6 +593,7 @@ impl TrgsConfig {
         check(m.init_gaussians >= 1, "mapping.init_gaussians", "must be >= 1")?;
         check(m.past_weight > 0.0, "mapping.past_weight", "must be > 0")?;
         check((0.0..=1.0).contains(&m.back_project_alpha), "mapping.back_project_alpha", "must be in [0, 1]")?;
+        check((1.0..=100.0).contains(&m.new_depth_spread), "mapping.new_depth_spread", "must be in [1, 100]")?;
         check((0.0..1.0).contains(&m.prune_opacity), "mapping.prune_opacity", "must be in [0, 1)")?;
         check(m.refine_every >= 1, "mapping.refine_every", "must be >= 1")?;
         check(m.bias_lr >= 0.0 && m.bias_lr.is_finite(), "mapping.bias_lr", "must be >= 0")?;

@@ -90,6 +90,8 @@ impl TrgsSlam {
                 let aligned = alignment.apply_to_spline(spline).map_err(super::tracking::invalid)?;
                 self.spline = Some(aligned);
                 self.map.transform(&alignment.rotation, alignment.scale);
+                // The gate and the prior of the next frame read the median depth: in metres now.
+                self.median_depth *= alignment.scale;
                 for t in &mut self.tracked {
                     t.pose = alignment.apply_to_pose(&t.pose);
                 }

@@ -7,7 +7,8 @@
 //!   randomly drawn pixels, with the pixel's intensity, opacity ½ and an isotropic scale of the
 //!   pixel footprint times √(pixels / N);
 //! - **back-projection at a new keyframe:** where the rendered opacity is below 0.95, new
-//!   Gaussians at the keyframe's median rendered depth (at most `max_new_gaussians` × the
+//!   Gaussians at the keyframe's median rendered depth m — or, with `new_depth_spread` s > 1,
+//!   at depths drawn log-uniformly over [m / s, m·s] (at most `max_new_gaussians` × the
 //!   fraction of such pixels; none below `skip_new_fraction`); scale as above (the official
 //!   code takes the mean distance to 3 neighbours, the same footprint for a uniform draw);
 //! - **refinement** every `refine_every` mapping steps: Gaussians whose mean image-plane
@@ -30,6 +31,7 @@ use nalgebra::{Point3, UnitQuaternion, Vector3};
 /// Stream ids of the random draws.
 const STREAM_INIT: u64 = 1;
 const STREAM_BACK_PROJECT: u64 = 2;
+const STREAM_BACK_PROJECT_DEPTH: u64 = 3;
 
 /// Uniform in [0, 1) from (seed, stream, counter).
 pub fn uniform(seed: u64, stream: u64, counter: u64) -> f64 {
@@ -124,14 +126,15 @@ impl TrgsMap {
     fn add_on_rays(
         &mut self,
         pixels: &[[f64; 2]],
-        depth: f64,
+        depth: impl Fn(usize) -> f64,
         k: &Intrinsics,
         world_from_camera: &Pose,
         intensity: impl Fn([f64; 2]) -> f32,
     ) {
-        let footprint = depth / k.fx * ((k.width * k.height) as f64 / pixels.len().max(1) as f64).sqrt();
-        let log_scale = footprint.max(1e-6).ln() as f32;
-        for &[u, v] in pixels {
+        let spacing_px = ((k.width * k.height) as f64 / pixels.len().max(1) as f64).sqrt();
+        for (i, &[u, v]) in pixels.iter().enumerate() {
+            let depth = depth(i);
+            let log_scale = (depth / k.fx * spacing_px).max(1e-6).ln() as f32;
             let ray = Vector3::new((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
             let mean = world_from_camera * Point3::from(ray * depth);
             self.push(Gaussian {
@@ -149,7 +152,7 @@ impl TrgsMap {
         let pixels: Vec<[f64; 2]> = (0..count as u64)
             .map(|i| [uniform(seed, STREAM_INIT, 2 * i) * k.width as f64, uniform(seed, STREAM_INIT, 2 * i + 1) * k.height as f64])
             .collect();
-        self.add_on_rays(&pixels, 1.0, k, &Pose::identity(), |p| sample(image, k, p));
+        self.add_on_rays(&pixels, |_| 1.0, k, &Pose::identity(), |p| sample(image, k, p));
     }
 
     /// New Gaussians of a keyframe (see the module documentation); returns how many.
@@ -181,7 +184,13 @@ impl TrgsMap {
                 [(pick % k.width) as f64 + jitter[0], (pick / k.width) as f64 + jitter[1]]
             })
             .collect();
-        self.add_on_rays(&pixels, median_depth, k, world_from_camera, |p| sample(image, k, p));
+        // Depth hypotheses log-uniform over [m / s, m·s] around the median m (s = 1: all at m).
+        let spread_ln = params.new_depth_spread.max(1.0).ln();
+        let depth = |i: usize| {
+            let u = uniform(seed, STREAM_BACK_PROJECT_DEPTH, (keyframe << 32) | i as u64);
+            median_depth * (spread_ln * (2.0 * u - 1.0)).exp()
+        };
+        self.add_on_rays(&pixels, depth, k, world_from_camera, |p| sample(image, k, p));
         count
     }
 
@@ -346,7 +355,7 @@ mod tests {
             }
         }
         let image = vec![0.5f32; 40 * 32];
-        let params = MappingParams { max_new_gaussians: 400, ..Default::default() };
+        let params = MappingParams { max_new_gaussians: 400, new_depth_spread: 1.0, ..Default::default() };
         let mut m = TrgsMap::new(&params);
         let n = m.back_project(&opacity, &image, 2.5, &k, &Pose::identity(), &params, 1, 7);
         assert_eq!(n, 100);
@@ -358,6 +367,32 @@ mod tests {
         }
         let closed = vec![1.0f32; 40 * 32];
         assert_eq!(m.back_project(&closed, &image, 2.5, &k, &Pose::identity(), &params, 1, 8), 0);
+    }
+
+    #[test]
+    fn a_depth_spread_draws_log_uniform_depths_on_the_same_rays_with_the_same_angular_size() {
+        let k = intrinsics();
+        let opacity = vec![0.0f32; 40 * 32];
+        let image = vec![0.5f32; 40 * 32];
+        let params = MappingParams { max_new_gaussians: 2000, new_depth_spread: 2.0, ..Default::default() };
+        let mut m = TrgsMap::new(&params);
+        let n = m.back_project(&opacity, &image, 2.5, &k, &Pose::identity(), &params, 1, 7);
+        let logs: Vec<f64> = (0..n).map(|g| (m.map.means[g][2] as f64 / 2.5).ln()).collect();
+        let (lo, hi) = logs.iter().fold((f64::MAX, f64::MIN), |(a, b), &l| (a.min(l), b.max(l)));
+        // Over [ln ½, ln 2]: uniform, so the extremes come near both ends and the mean near 0.
+        assert!(lo >= -(2f64.ln()) - 1e-5 && hi <= 2f64.ln() + 1e-5, "{lo} {hi}");
+        assert!(lo < -0.65 && hi > 0.65, "{lo} {hi}");
+        let mean = logs.iter().sum::<f64>() / n as f64;
+        let var = logs.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / n as f64;
+        assert!(mean.abs() < 0.03, "{mean}");
+        // A uniform law over [−a, a] has variance a²/3.
+        assert!((var / (2f64.ln().powi(2) / 3.0) - 1.0).abs() < 0.1, "{var}");
+        for g in 0..n {
+            // Scale / depth is the same for every Gaussian (the same angular footprint).
+            let ratio = (m.map.log_scales[g][0] as f64).exp() / m.map.means[g][2] as f64;
+            let first = (m.map.log_scales[0][0] as f64).exp() / m.map.means[0][2] as f64;
+            assert!((ratio / first - 1.0).abs() < 1e-4);
+        }
     }
 
     #[test]

@@ -537,6 +537,9 @@ impl System for TrgsSlam {
         }
         let mut log = self.track_frame(&frame, &observed)?;
         let decision = if log.lost { None } else { self.keyframe_decision(record.first_row_ns, record.timestamp_ns)? };
+        if !log.lost {
+            log.median_depth = self.median_depth;
+        }
         if let Some(decision) = decision {
             self.insert_keyframe(&frame, observed, decision, &mut log)?;
         }

@@ -33,6 +33,9 @@ pub struct TrgsFrameLog {
     pub imu_initialised: bool,
     /// Gaussians in the map.
     pub gaussians: usize,
+    /// Median rendered depth of the frame's sharp render (map units: metres after the IMU
+    /// initialisation; 0 for a lost frame, which is not rendered for the keyframe rule).
+    pub median_depth: f64,
     /// Tracking time, ms.
     pub tracking_ms: f64,
     /// Mapping time (0 unless a keyframe), ms.
