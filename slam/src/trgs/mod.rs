@@ -18,7 +18,7 @@
 //!   0.07 × median depth, or above 0.02 × median depth with an IoU of visible Gaussians below
 //!   0.90.
 //! - **Mapping** (`trgs/mapping.rs`) on each keyframe, after back-projecting new Gaussians where the
-//!   map is open; refinement, view-diversity reset ([`view_diversity`]).
+//!   map is open (over a range of depths around the median, `mapping.new_depth_spread`); refinement, view-diversity reset ([`view_diversity`]).
 //! - **Two-stage IMU loss** ([`imu_terms`]) and the **analytic IMU initialisation**
 //!   ([`imu_init`], applied by `trgs/imu_stage.rs`) at `imu.init_time_s`, updated every
 //!   `imu.update_period_s`; the scale and gravity alignment are applied to map and trajectory.
