@@ -34,7 +34,8 @@ pub struct TrgsFrameLog {
     /// Gaussians in the map.
     pub gaussians: usize,
     /// Median rendered depth of the frame's sharp render (map units: metres after the IMU
-    /// initialisation; 0 for a lost frame, which is not rendered for the keyframe rule).
+    /// initialisation); the last positive one when this render covers nothing, 0 for a lost
+    /// frame (not rendered for the keyframe rule).
     pub median_depth: f64,
     /// Tracking time, ms.
     pub tracking_ms: f64,
