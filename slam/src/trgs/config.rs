@@ -381,6 +381,14 @@ pub struct ImuParams {
     /// at 1.7–2.8× the true speed for 3 s instead of 0.7–1.0× (BENCHMARKS.md, TRGS-SLAM, "the
     /// initialisation's agreement").
     pub debias_scale: bool,
+    /// 1σ of the initialisation's zero-mean prior on each axis of the accelerometer bias, m/s²
+    /// (`ImuInitOptions::accel_bias_prior_sigma_m_s2`; `inf`: none). A departure from a plain
+    /// solve that follows the official code (a b_a prior of precision 1e5 in its
+    /// initialisation); see `imu_priors.rs` and BENCHMARKS.md, TRGS-SLAM, "the bias prior".
+    pub accel_bias_prior_sigma_m_s2: f64,
+    /// 1σ of the initialisation's zero-mean prior on each axis of the gyroscope bias, rad/s
+    /// (`ImuInitOptions::gyro_bias_prior_sigma_rad_s`; `inf`: none, the official behaviour).
+    pub gyro_bias_prior_sigma_rad_s: f64,
 }
 
 /// Which IMU initialisations the running system takes.
@@ -414,6 +422,8 @@ impl Default for ImuParams {
             loss: super::imu_terms::ImuLossForm::Norm,
             min_agreement_r2: 0.5,
             debias_scale: false,
+            accel_bias_prior_sigma_m_s2: f64::INFINITY,
+            gyro_bias_prior_sigma_rad_s: f64::INFINITY,
         }
     }
 }
@@ -604,6 +614,8 @@ impl TrgsConfig {
         check(u.window_samples >= 1, "imu.window_samples", "must be >= 1")?;
         check((0.0..=1.0).contains(&u.min_agreement_r2), "imu.min_agreement_r2", "must be in [0, 1]")?;
         check(!u.debias_scale || u.min_agreement_r2 > 0.0, "imu.debias_scale", "needs imu.min_agreement_r2 > 0 (it divides by r²)")?;
+        check(u.accel_bias_prior_sigma_m_s2 > 0.0, "imu.accel_bias_prior_sigma_m_s2", "must be > 0 (inf: no prior)")?;
+        check(u.gyro_bias_prior_sigma_rad_s > 0.0, "imu.gyro_bias_prior_sigma_rad_s", "must be > 0 (inf: no prior)")?;
         let f = &self.refine;
         check(f.num_rasters >= 1, "refine.num_rasters", "must be >= 1")?;
         check(f.integration_window_s > 0.0 && f.integration_window_s.is_finite(), "refine.integration_window_s", "must be > 0")?;

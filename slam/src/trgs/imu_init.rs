@@ -64,6 +64,11 @@
 //!    other way (visual on IMU, the same nuisance unknowns) inflates it by 1/r², so
 //!    r² = s_forward / s_reverse (1 for exact data); see `agreement_r2`.
 //!
+//! 9. Bias priors ([`ImuInitOptions::accel_bias_prior_sigma_m_s2`],
+//!    [`ImuInitOptions::gyro_bias_prior_sigma_rad_s`]): zero-mean Gaussian priors on b_a (in the
+//!    linear stage and the refinement) and b_g (the closed form of step 1); see `imu_priors.rs`
+//!    for why the tracked walks need the first and for the formulas.
+//!
 //! The official code (umautobots/trgs_slam at 07ba901, `trajectory/imu_utils.py`, after
 //! Zuñiga-Noël et al. 2021) differs: the gyroscope bias by Levenberg–Marquardt on preintegrated
 //! rotations; (s, b_a, g) in closed form with |g| = 9.80665 through a Lagrange multiplier (a
@@ -90,6 +95,9 @@ use nalgebra::{DMatrix, Matrix3, Rotation3, SMatrix, SVector, Translation3, Unit
 #[path = "imu_windows.rs"]
 mod windows;
 use windows::{agreement_r2, hat_windows, windows, HatWindows};
+#[path = "imu_priors.rs"]
+mod priors;
+use priors::BiasPriors;
 
 /// Singular values of the equilibrated linear normal equations below this fraction of the
 /// largest are dropped by the pseudo-inverse (√ of f64 precision on a condition of squares).
@@ -132,6 +140,11 @@ pub struct ImuInitOptions {
     pub box_half_samples: usize,
     /// With `position_windows`: samples between window centres (0: half the hat's width).
     pub window_stride_samples: usize,
+    /// 1σ of a zero-mean prior on each axis of the accelerometer bias, m/s² (step 9 of the
+    /// module documentation; ∞: none).
+    pub accel_bias_prior_sigma_m_s2: f64,
+    /// 1σ of a zero-mean prior on each axis of the gyroscope bias, rad/s (∞: none).
+    pub gyro_bias_prior_sigma_rad_s: f64,
 }
 
 impl Default for ImuInitOptions {
@@ -151,6 +164,8 @@ impl Default for ImuInitOptions {
             position_windows: false,
             box_half_samples: 0,
             window_stride_samples: 0,
+            accel_bias_prior_sigma_m_s2: f64::INFINITY,
+            gyro_bias_prior_sigma_rad_s: f64::INFINITY,
         }
     }
 }
@@ -375,8 +390,9 @@ fn condition_number<const N: usize>(equilibrated: &SMatrix<f64, N, N>, d: &SVect
     }
 }
 
-/// The linear stage (module documentation, step 2) over precomputed sample terms.
-fn solve_linear(terms: &[SampleTerms]) -> Result<LinearSolution, ImuInitError> {
+/// The linear stage (module documentation, step 2) over precomputed sample terms, with `ridge`
+/// added to the b_a block of its normal matrix (the bias prior of step 9; 0: none).
+fn solve_linear(terms: &[SampleTerms], ridge: f64) -> Result<LinearSolution, ImuInitError> {
     let mut h = SMatrix::<f64, LINEAR_UNKNOWNS, LINEAR_UNKNOWNS>::zeros();
     let mut b = SVector::<f64, LINEAR_UNKNOWNS>::zeros();
     for t in terms {
@@ -387,6 +403,7 @@ fn solve_linear(terms: &[SampleTerms]) -> Result<LinearSolution, ImuInitError> {
         h += a.transpose() * a;
         b += a.transpose() * t.rotated_specific_force_m_s2;
     }
+    priors::add_linear_ridge(&mut h, ridge);
     if !(h.iter().chain(b.iter()).all(|v| v.is_finite())) {
         // nalgebra's decompositions do not terminate on non-finite input.
         let bad = terms.iter().position(|t| {
@@ -421,7 +438,7 @@ pub fn linear_solution(
     extrinsics: &ImuExtrinsics,
 ) -> Result<LinearSolution, ImuInitError> {
     let terms = samples.iter().map(|s| sample_terms(spline, s, extrinsics)).collect::<Result<Vec<_>, _>>()?;
-    solve_linear(&terms)
+    solve_linear(&terms, 0.0)
 }
 
 /// Normal equations of the constrained refinement at a state: H = JᵀJ, g = Jᵀr, Σ|r|².
@@ -542,7 +559,10 @@ pub fn initialise(
     check_inputs(samples, extrinsics, noise, options)?;
     let terms = samples.iter().map(|s| sample_terms(spline, s, extrinsics)).collect::<Result<Vec<_>, _>>()?;
     let n = terms.len() as f64;
-    let gyro_bias_rad_s = terms.iter().map(|t| t.gyro_difference_rad_s).sum::<Vector3<f64>>() / n;
+    let priors =
+        BiasPriors { accel_sigma_m_s2: options.accel_bias_prior_sigma_m_s2, gyro_sigma_rad_s: options.gyro_bias_prior_sigma_rad_s };
+    let gyro_sum = terms.iter().map(|t| t.gyro_difference_rad_s).sum::<Vector3<f64>>();
+    let gyro_bias_rad_s = priors.gyro_bias(&gyro_sum, n, noise.gyro_sigma_rad_s);
     let summed = match (options.window_samples > 1, options.position_windows) {
         (true, true) => {
             let shape =
@@ -555,7 +575,10 @@ pub fn initialise(
     if summed.len() < 3 {
         return Err(ImuInitError::TooFewSamples { found: samples.len(), needed: 6 * options.window_samples.max(1) });
     }
-    let linear = solve_linear(&summed)?;
+    let mean_noise_weight_sq = summed.iter().map(|t| t.noise_weight_sq).sum::<f64>() / summed.len() as f64;
+    let linear = solve_linear(&summed, priors.linear_ridge(noise.accel_sigma_m_s2, mean_noise_weight_sq))?;
+    // The agreement is the data's (step 8): measured on the linear stage without the prior.
+    let free_scale = if priors.accel_precision() > 0.0 { solve_linear(&summed, 0.0)?.scale } else { linear.scale };
     let start_direction =
         if linear.gravity_m_s2.norm() > 0.0 { linear.gravity_m_s2 } else { terms.iter().map(|t| -t.rotated_specific_force_m_s2).sum() };
     let gravity = GravityDirection::from_direction(&start_direction)
@@ -563,11 +586,13 @@ pub fn initialise(
     let mut state = ImuState { scale: linear.scale, gravity };
     let mut biases = ImuBiases { gyro_rad_s: gyro_bias_rad_s, accel_m_s2: linear.accel_bias_m_s2 };
     let normal_at = |biases: &ImuBiases, state: &ImuState| {
-        if options.window_samples > 1 {
-            Ok(window_normal(&summed, biases, state, noise))
+        let mut normal = if options.window_samples > 1 {
+            window_normal(&summed, biases, state, noise)
         } else {
-            refinement_normal(spline, samples, biases, state, extrinsics, noise)
-        }
+            refinement_normal(spline, samples, biases, state, extrinsics, noise)?
+        };
+        priors::add_refinement_prior(&mut normal.h, &mut normal.gradient, &biases.accel_m_s2, &priors);
+        Ok(normal)
     };
     let mut normal = normal_at(&biases, &state)?;
     let mut iterations = 0;
@@ -585,7 +610,7 @@ pub fn initialise(
             break;
         }
     }
-    let gyro_bias_sigma_rad_s = noise.gyro_sigma_rad_s / n.sqrt();
+    let gyro_bias_sigma_rad_s = priors.gyro_bias_sigma(n, noise.gyro_sigma_rad_s);
     let (conditioning, reason) = assess(&normal, state.scale, linear.condition_number, gyro_bias_sigma_rad_s, options);
     if let Some(reason) = reason {
         return Err(ImuInitError::DegenerateMotion { reason, conditioning });
@@ -602,7 +627,7 @@ pub fn initialise(
         iterations,
         gyro_rms_residual_rad_s: (gyro_sum_squares / n).sqrt(),
         accel_rms_residual_m_s2: (normal.accel_sum_squares_m2_s4 / summed.len() as f64).sqrt(),
-        agreement_r2: agreement_r2(&summed, linear.scale),
+        agreement_r2: agreement_r2(&summed, free_scale),
     })
 }
 

@@ -464,3 +464,6 @@ fn agreement_r2_is_one_on_exact_data_and_predicts_the_attenuated_scale_under_jit
     assert!(jitter_box.agreement_r2 < 0.5, "boxes collapse: {}", jitter_box.agreement_r2);
     assert!((attenuation - jitter_box.agreement_r2).abs() < 0.1, "attenuation {attenuation} against r² {}", jitter_box.agreement_r2);
 }
+
+#[path = "imu_prior_tests.rs"]
+mod prior_tests;

@@ -72,6 +72,8 @@ impl TrgsSlam {
             position_windows: imu.position_windows,
             box_half_samples: imu.box_samples,
             window_stride_samples: imu.window_stride_samples,
+            accel_bias_prior_sigma_m_s2: imu.accel_bias_prior_sigma_m_s2,
+            gyro_bias_prior_sigma_rad_s: imu.gyro_bias_prior_sigma_rad_s,
             ..Default::default()
         };
         if imu.acceptance == super::config::ImuAcceptance::Plausible {

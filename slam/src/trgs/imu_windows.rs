@@ -116,5 +116,5 @@ pub(super) fn agreement_r2(terms: &[SampleTerms], forward_scale: f64) -> f64 {
         .iter()
         .map(|t| SampleTerms { acceleration: t.rotated_specific_force_m_s2, rotated_specific_force_m_s2: t.acceleration, ..*t })
         .collect();
-    super::solve_linear(&swapped).map_or(0.0, |reverse| forward_scale * reverse.scale)
+    super::solve_linear(&swapped, 0.0).map_or(0.0, |reverse| forward_scale * reverse.scale)
 }
