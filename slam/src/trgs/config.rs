@@ -291,7 +291,12 @@ pub struct MappingParams {
     /// trajectory left the map; with it, or with the bias frozen, the trajectory left the map
     /// all the same (the loss form was the cause, see `ImuParams::loss`), the bias bounded.
     pub bias_accel_weight: f64,
-    /// Weight of the gyroscope bias loss w·|b_g| (the official `bias_gyro_weight`).
+    /// Weight of the gyroscope bias loss w·|b_g| (the official `bias_gyro_weight`). Both biases
+    /// are held at zero until the IMU initialisation: the official code also steps b_g before it,
+    /// but its pull (0.1) outweighs the gyroscope loss's gradient (≤ `gyro_weight`) tenfold, so
+    /// b_g stays within Adam steps of zero there. Measured with b_g stepped before the
+    /// initialisation and this weight at 1e-3 (medium indoor walk, BENCHMARKS.md, TRGS-SLAM,
+    /// "the bias prior"): b_g ran to 0.76 rad/s, 61 of 450 frames lost, no initialisation.
     pub bias_gyro_weight: f64,
     /// Weight of the gyroscope loss in mapping.
     pub gyro_weight: f64,
@@ -376,15 +381,21 @@ pub struct ImuParams {
     pub min_agreement_r2: f64,
     /// Divide the initialisation's scale by its `agreement_r2`: the regression of the IMU side on
     /// the tracked trajectory is attenuated by r² when the error is in the trajectory (the IMU's
-    /// hat integrals are far more accurate), the reverse regression is not. Off: on the 30 s
-    /// indoor walk it took the 10 s scale from 3.23 to 5.36 (≈ 4.9 needed), but tracking then ran
-    /// at 1.7–2.8× the true speed for 3 s instead of 0.7–1.0× (BENCHMARKS.md, TRGS-SLAM, "the
-    /// initialisation's agreement").
+    /// hat integrals are far more accurate), the reverse regression is not. On by default with
+    /// the accelerometer bias prior (a departure from the official code; BENCHMARKS.md,
+    /// TRGS-SLAM, "the bias prior"): the prior removes the bias's freedom to absorb the
+    /// attenuation (medium indoor walk: scale 4.94 without the prior, 3.56 with it, 5.50 with it
+    /// and this, ≈ 4.9 needed; SE(3) ATE over 15 s 49.0 / 86.7 / 34.0 cm). Without the prior
+    /// (before the depth spread) it took the scale from 3.23 to 5.36 but tracking ran at 1.7–2.8×
+    /// the true speed for 3 s ("the initialisation's agreement").
     pub debias_scale: bool,
     /// 1σ of the initialisation's zero-mean prior on each axis of the accelerometer bias, m/s²
-    /// (`ImuInitOptions::accel_bias_prior_sigma_m_s2`; `inf`: none). A departure from a plain
-    /// solve that follows the official code (a b_a prior of precision 1e5 in its
-    /// initialisation); see `imu_priors.rs` and BENCHMARKS.md, TRGS-SLAM, "the bias prior".
+    /// (`ImuInitOptions::accel_bias_prior_sigma_m_s2`; `inf`: none). As the official code's
+    /// (a b_a prior of precision 1e5, σ ≈ 3 mm/s², in its initialisation); see `imu_priors.rs`
+    /// and BENCHMARKS.md, TRGS-SLAM, "the bias prior". Measured with `debias_scale` (first 10 s
+    /// after the initialisation, SE(3)): medium indoor walk 45.2 → 31.8 cm over 10–15 s, gravity
+    /// 3.46° → 2.26° off at 10 s; the outdoor walk initialises (at 11.7 s, scale 10.7 against a
+    /// Sim(3) 9.7–11) where every try used to be refused; the slow walk is refused either way.
     pub accel_bias_prior_sigma_m_s2: f64,
     /// 1σ of the initialisation's zero-mean prior on each axis of the gyroscope bias, rad/s
     /// (`ImuInitOptions::gyro_bias_prior_sigma_rad_s`; `inf`: none, the official behaviour).
@@ -421,8 +432,8 @@ impl Default for ImuParams {
             acceptance: ImuAcceptance::Plausible,
             loss: super::imu_terms::ImuLossForm::Norm,
             min_agreement_r2: 0.5,
-            debias_scale: false,
-            accel_bias_prior_sigma_m_s2: f64::INFINITY,
+            debias_scale: true,
+            accel_bias_prior_sigma_m_s2: 3e-3,
             gyro_bias_prior_sigma_rad_s: f64::INFINITY,
         }
     }
