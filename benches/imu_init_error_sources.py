@@ -26,20 +26,9 @@ from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from imu_visual_agreement import load_tum, windows  # noqa: E402
+from trgs_jitter import umeyama  # noqa: E402
 
 GRAVITY_M_S2 = 9.80665
-
-
-def umeyama(source, target):
-    """target ≈ scale·R·source + t."""
-    sc, tc = source - source.mean(0), target - target.mean(0)
-    u, sv, vt = np.linalg.svd(tc.T @ sc / len(source))
-    d = np.eye(3)
-    if np.linalg.det(u @ vt) < 0:
-        d[2, 2] = -1
-    r = u @ d @ vt
-    scale = np.trace(np.diag(sv) @ d) / (sc**2).sum(1).mean()
-    return scale, r, target.mean(0) - scale * r @ source.mean(0)
 
 
 def solve(t, p, rot, sequence, metres_per_unit):
