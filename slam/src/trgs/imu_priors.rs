@@ -7,8 +7,11 @@
 //! indoor walk (10 s, BENCHMARKS.md, TRGS-SLAM, "the bias prior") gravity came out 3.46° off and
 //! b_a 0.62 m/s² off — 9.81·sin 3.46° = 0.59 m/s², the tilt absorbed into the bias. Mapping then
 //! pulls b_a to zero (the bias loss, `mapping.bias_accel_weight`) while the tilt stays in the
-//! world alignment: an unmodelled horizontal 0.6 m/s² that runs the speed away. The official
-//! code weighs a b_a prior of precision 1e5 (σ ≈ 3.2 mm/s² in its units) into the same solve.
+//! world alignment: an unmodelled horizontal 0.6 m/s² that runs the speed away. The tilt itself
+//! comes from the tracked rotations (bent by ±2° over the 10 s by the gyroscope, whose bias is
+//! held at zero before the initialisation); on the ground truth the solve is within 0.14°. The
+//! official code weighs a b_a prior of precision 1e5 (σ ≈ 3.2 mm/s² in its units) into the same
+//! solve; with σ = 3 mm/s² the walk's tilt is 2.26° and b_a 0.13 m/s².
 //!
 //! The priors, in the white-noise-normalised units of the refinement (σ_a, σ_g per sample):
 //! - accelerometer, cost |b_a|²/σ_pa²: in the linear stage (unweighted rows, each of noise
