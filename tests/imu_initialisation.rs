@@ -273,3 +273,37 @@ fn smooth_slow_turn_is_reported_as_degenerate() {
         other => panic!("expected degenerate motion, found {other:?}"),
     }
 }
+
+/// With the running system's accelerometer bias prior (`imu.accel_bias_prior_sigma_m_s2`, a
+/// zero-mean prior against the tracked walks' tilt–bias trade; BENCHMARKS.md, TRGS-SLAM, "the bias
+/// prior") on the well-excited quickstart: the price of the prior where the motion determines
+/// the bias. Scale and gravity keep the acceptance tolerances; the bias shrinks towards zero.
+#[test]
+fn quickstart_orbit_with_the_systems_bias_prior_keeps_scale_and_gravity() {
+    let scenario = quickstart();
+    let prior = isotherm_slam::trgs::TrgsConfig::default().imu.accel_bias_prior_sigma_m_s2;
+    let options = ImuInitOptions { accel_bias_prior_sigma_m_s2: prior, ..ImuInitOptions::default() };
+    let free = run(&scenario, scenario.duration_s, None, &FitOptions::default(), &ImuInitOptions::default().unbounded());
+    let with = run(&scenario, scenario.duration_s, None, &FitOptions::default(), &options.unbounded());
+    let (free, with) = (free.result.unwrap(), with.result.unwrap());
+    let expected_gravity = quickstart_first_gravity(&scenario);
+    let scale_error = with.scale * VISUAL_PER_METRE - 1.0;
+    let gravity_error_deg = with.gravity.direction().angle(&expected_gravity).to_degrees();
+    eprintln!(
+        "prior σ {prior} m/s²: scale error {:+.3} % (free {:+.3} %), gravity {gravity_error_deg:.3}° (free {:.3}°), b_a {:.4?} (free {:.4?})",
+        scale_error * 100.0,
+        (free.scale * VISUAL_PER_METRE - 1.0) * 100.0,
+        free.gravity.direction().angle(&expected_gravity).to_degrees(),
+        with.biases.accel_m_s2,
+        free.biases.accel_m_s2
+    );
+    assert!(scale_error.abs() < SCALE_TOLERANCE && gravity_error_deg < GRAVITY_TOLERANCE_DEG);
+    assert!(with.biases.accel_m_s2.norm() < free.biases.accel_m_s2.norm());
+}
+
+/// Gravity in the first camera's frame (the visual spline's world) of the quickstart.
+fn quickstart_first_gravity(scenario: &Scenario) -> Vector3<f64> {
+    let trajectory = Trajectory::new(&scenario.trajectory, scenario.seed, None).unwrap();
+    let (_, world_from_first) = visual_poses(scenario, &trajectory, 1.0, None);
+    world_from_first.rotation.inverse() * Vector3::new(0.0, 0.0, -1.0)
+}

@@ -396,6 +396,9 @@ pub struct ImuParams {
     /// after the initialisation, SE(3)): medium indoor walk 45.2 → 31.8 cm over 10–15 s, gravity
     /// 3.46° → 2.26° off at 10 s; the outdoor walk initialises (at 11.7 s, scale 10.7 against a
     /// Sim(3) 9.7–11) where every try used to be refused; the slow walk is refused either way.
+    /// Its price where the motion determines the bias (the quickstart orbit from exact poses,
+    /// `tests/imu_initialisation.rs`): scale error +0.12 % instead of +0.06 %, gravity 0.03°
+    /// instead of 0.003°, b_a 7 % smaller.
     pub accel_bias_prior_sigma_m_s2: f64,
     /// 1σ of the initialisation's zero-mean prior on each axis of the gyroscope bias, rad/s
     /// (`ImuInitOptions::gyro_bias_prior_sigma_rad_s`; `inf`: none, the official behaviour).
