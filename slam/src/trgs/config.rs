@@ -392,10 +392,11 @@ pub struct ImuParams {
     /// 1σ of the initialisation's zero-mean prior on each axis of the accelerometer bias, m/s²
     /// (`ImuInitOptions::accel_bias_prior_sigma_m_s2`; `inf`: none). As the official code's
     /// (a b_a prior of precision 1e5, σ ≈ 3 mm/s², in its initialisation); see `imu_priors.rs`
-    /// and BENCHMARKS.md, TRGS-SLAM, "the bias prior". Measured with `debias_scale` (first 10 s
-    /// after the initialisation, SE(3)): medium indoor walk 45.2 → 31.8 cm over 10–15 s, gravity
-    /// 3.46° → 2.26° off at 10 s; the outdoor walk initialises (at 11.7 s, scale 10.7 against a
-    /// Sim(3) 9.7–11) where every try used to be refused; the slow walk is refused either way.
+    /// and BENCHMARKS.md, TRGS-SLAM, "the bias prior". Measured with `debias_scale` (SE(3) over
+    /// the 5 s after the initialisation): medium indoor walk 45.2 → 31.8 cm, gravity 3.46° →
+    /// 2.26° off at 10 s (a held-out seed: 1.76° → 1.05°, but 48.5 → 52.6 cm); the outdoor walk
+    /// initialises (at 11.7 s, scale 10.7 against a Sim(3) 9.7–11) where every try used to be
+    /// refused; the slow walk is refused either way.
     /// Its price where the motion determines the bias (the quickstart orbit from exact poses,
     /// `tests/imu_initialisation.rs`): scale error +0.12 % instead of +0.06 %, gravity 0.03°
     /// instead of 0.003°, b_a 7 % smaller.
