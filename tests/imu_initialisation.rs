@@ -282,11 +282,14 @@ fn smooth_slow_turn_is_reported_as_degenerate() {
 fn quickstart_orbit_with_the_systems_bias_prior_keeps_scale_and_gravity() {
     let scenario = quickstart();
     let prior = isotherm_slam::trgs::TrgsConfig::default().imu.accel_bias_prior_sigma_m_s2;
-    let options = ImuInitOptions { accel_bias_prior_sigma_m_s2: prior, ..ImuInitOptions::default() };
-    let free = run(&scenario, scenario.duration_s, None, &FitOptions::default(), &ImuInitOptions::default().unbounded());
-    let with = run(&scenario, scenario.duration_s, None, &FitOptions::default(), &options.unbounded());
-    let (free, with) = (free.result.unwrap(), with.result.unwrap());
-    let expected_gravity = quickstart_first_gravity(&scenario);
+    let free_options = ImuInitOptions::default().unbounded();
+    let run = run(&scenario, scenario.duration_s, None, &FitOptions::default(), &free_options);
+    let extrinsics =
+        ImuExtrinsics { camera_from_imu: scenario.imu.camera_from_imu(), timeshift_cam_imu_s: scenario.imu.timeshift_cam_imu_s };
+    let options = ImuInitOptions { accel_bias_prior_sigma_m_s2: prior, ..free_options };
+    let with = initialise(&run.spline, &run.samples, &extrinsics, &noise(&scenario), &options).unwrap();
+    let free = run.result.unwrap();
+    let expected_gravity = run.world_from_first.rotation.inverse() * Vector3::new(0.0, 0.0, -1.0);
     let scale_error = with.scale * VISUAL_PER_METRE - 1.0;
     let gravity_error_deg = with.gravity.direction().angle(&expected_gravity).to_degrees();
     eprintln!(
@@ -299,11 +302,4 @@ fn quickstart_orbit_with_the_systems_bias_prior_keeps_scale_and_gravity() {
     );
     assert!(scale_error.abs() < SCALE_TOLERANCE && gravity_error_deg < GRAVITY_TOLERANCE_DEG);
     assert!(with.biases.accel_m_s2.norm() < free.biases.accel_m_s2.norm());
-}
-
-/// Gravity in the first camera's frame (the visual spline's world) of the quickstart.
-fn quickstart_first_gravity(scenario: &Scenario) -> Vector3<f64> {
-    let trajectory = Trajectory::new(&scenario.trajectory, scenario.seed, None).unwrap();
-    let (_, world_from_first) = visual_poses(scenario, &trajectory, 1.0, None);
-    world_from_first.rotation.inverse() * Vector3::new(0.0, 0.0, -1.0)
 }

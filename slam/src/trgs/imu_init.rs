@@ -393,6 +393,17 @@ fn condition_number<const N: usize>(equilibrated: &SMatrix<f64, N, N>, d: &SVect
 /// The linear stage (module documentation, step 2) over precomputed sample terms, with `ridge`
 /// added to the b_a block of its normal matrix (the bias prior of step 9; 0: none).
 fn solve_linear(terms: &[SampleTerms], ridge: f64) -> Result<LinearSolution, ImuInitError> {
+    solve_linear_normal(&linear_normal(terms)?, ridge)
+}
+
+/// The linear stage's normal equations H·x = b.
+struct LinearNormal {
+    h: SMatrix<f64, LINEAR_UNKNOWNS, LINEAR_UNKNOWNS>,
+    b: SVector<f64, LINEAR_UNKNOWNS>,
+}
+
+/// Accumulates the linear stage's normal equations, refusing non-finite ones.
+fn linear_normal(terms: &[SampleTerms]) -> Result<LinearNormal, ImuInitError> {
     let mut h = SMatrix::<f64, LINEAR_UNKNOWNS, LINEAR_UNKNOWNS>::zeros();
     let mut b = SVector::<f64, LINEAR_UNKNOWNS>::zeros();
     for t in terms {
@@ -403,7 +414,6 @@ fn solve_linear(terms: &[SampleTerms], ridge: f64) -> Result<LinearSolution, Imu
         h += a.transpose() * a;
         b += a.transpose() * t.rotated_specific_force_m_s2;
     }
-    priors::add_linear_ridge(&mut h, ridge);
     if !(h.iter().chain(b.iter()).all(|v| v.is_finite())) {
         // nalgebra's decompositions do not terminate on non-finite input.
         let bad = terms.iter().position(|t| {
@@ -411,6 +421,14 @@ fn solve_linear(terms: &[SampleTerms], ridge: f64) -> Result<LinearSolution, Imu
         });
         return Err(ImuInitError::Invalid(format!("linear stage: non-finite equations (first at window {bad:?} of {})", terms.len())));
     }
+    Ok(LinearNormal { h, b })
+}
+
+/// Solves the linear stage's normal equations with `ridge` on the b_a block.
+fn solve_linear_normal(normal: &LinearNormal, ridge: f64) -> Result<LinearSolution, ImuInitError> {
+    let mut h = normal.h;
+    priors::add_linear_ridge(&mut h, ridge);
+    let b = normal.b;
     let (equilibrated, d) = equilibrate(&h);
     let condition_number = condition_number(&equilibrated, &d);
     let svd = equilibrated
@@ -576,9 +594,10 @@ pub fn initialise(
         return Err(ImuInitError::TooFewSamples { found: samples.len(), needed: 6 * options.window_samples.max(1) });
     }
     let mean_noise_weight_sq = summed.iter().map(|t| t.noise_weight_sq).sum::<f64>() / summed.len() as f64;
-    let linear = solve_linear(&summed, priors.linear_ridge(noise.accel_sigma_m_s2, mean_noise_weight_sq))?;
+    let linear_equations = linear_normal(&summed)?;
+    let linear = solve_linear_normal(&linear_equations, priors.linear_ridge(noise.accel_sigma_m_s2, mean_noise_weight_sq))?;
     // The agreement is the data's (step 8): measured on the linear stage without the prior.
-    let free_scale = if priors.accel_precision() > 0.0 { solve_linear(&summed, 0.0)?.scale } else { linear.scale };
+    let free_scale = if priors.accel_precision() > 0.0 { solve_linear_normal(&linear_equations, 0.0)?.scale } else { linear.scale };
     let start_direction =
         if linear.gravity_m_s2.norm() > 0.0 { linear.gravity_m_s2 } else { terms.iter().map(|t| -t.rotated_specific_force_m_s2).sum() };
     let gravity = GravityDirection::from_direction(&start_direction)

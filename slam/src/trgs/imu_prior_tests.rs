@@ -72,33 +72,25 @@ fn the_refined_solution_minimises_the_cost_with_the_prior_by_finite_differences(
     let init = initialise(&visual, &samples, &extrinsics(), &noise(), &with_priors(sigma_p, f64::INFINITY)).unwrap();
     let (state, biases) = (init.state(), init.biases);
     let base = total_cost(&visual, &samples, &biases, &state, sigma_p);
-    let steps: [(&str, f64); 3] = [("scale", 1e-4 * init.scale), ("gravity", 1e-5), ("bias", 1e-4)];
-    for (what, h) in steps {
-        for axis in 0..if what == "scale" {
-            1
-        } else if what == "gravity" {
-            2
-        } else {
-            3
-        } {
-            let costs: Vec<f64> = [-h, h]
-                .iter()
-                .map(|d| {
-                    let (mut s, mut b) = (state, biases);
-                    match what {
-                        "scale" => s.scale += d,
-                        "gravity" => s.gravity = s.gravity.perturbed(&if axis == 0 { [*d, 0.0] } else { [0.0, *d] }),
-                        _ => b.accel_m_s2[axis] += d,
-                    }
-                    total_cost(&visual, &samples, &b, &s, sigma_p)
-                })
-                .collect();
-            // At a minimum the central difference vanishes (relative to the curvature's step).
-            let slope = (costs[1] - costs[0]) / (2.0 * h);
-            let curvature = (costs[1] - 2.0 * base + costs[0]) / (h * h);
-            eprintln!("{what} {axis}: slope {slope:.3e}, curvature·h {:.3e}", curvature * h);
-            assert!(curvature > 0.0 && slope.abs() < 1e-3 * curvature * h.max(1e-3), "{what} {axis}: slope {slope}, curvature {curvature}");
+    // The six unknowns: scale, the two gravity axes, the three bias axes, each with its step.
+    let perturbed = |unknown: usize, d: f64| {
+        let (mut s, mut b) = (state, biases);
+        match unknown {
+            0 => s.scale += d,
+            1 => s.gravity = s.gravity.perturbed(&[d, 0.0]),
+            2 => s.gravity = s.gravity.perturbed(&[0.0, d]),
+            axis => b.accel_m_s2[axis - 3] += d,
         }
+        total_cost(&visual, &samples, &b, &s, sigma_p)
+    };
+    for unknown in 0..6 {
+        let h = [1e-4 * init.scale, 1e-5, 1e-5, 1e-4, 1e-4, 1e-4][unknown];
+        let (below, above) = (perturbed(unknown, -h), perturbed(unknown, h));
+        // At a minimum the central difference vanishes (relative to the curvature's step).
+        let slope = (above - below) / (2.0 * h);
+        let curvature = (above - 2.0 * base + below) / (h * h);
+        eprintln!("unknown {unknown}: slope {slope:.3e}, curvature·h {:.3e}", curvature * h);
+        assert!(curvature > 0.0 && slope.abs() < 1e-3 * curvature * h.max(1e-3), "unknown {unknown}: slope {slope}, curvature {curvature}");
     }
     // Without the prior term in the cost the same point is not a minimum along the bias.
     let grad_data = {
