@@ -3,6 +3,7 @@
 //! differences, the limits of a weak and a tight prior, and a yaw-only motion made well-posed.
 
 use super::*;
+use nalgebra::DMatrix;
 
 fn with_priors(accel_sigma_m_s2: f64, gyro_sigma_rad_s: f64) -> ImuInitOptions {
     ImuInitOptions { accel_bias_prior_sigma_m_s2: accel_sigma_m_s2, gyro_bias_prior_sigma_rad_s: gyro_sigma_rad_s, ..Default::default() }
@@ -25,7 +26,7 @@ fn the_linear_ridge_is_the_least_squares_solution_with_prior_rows_stacked() {
     let solved = super::super::solve_linear(&terms, ridge).unwrap();
     // Independent reference: the 3N + 3 rows [a, −I, R_wi] and √ridge·[0, 0, I], solved by SVD.
     let rows = 3 * terms.len() + 3;
-    let mut a = DMatrix::<f64>::zeros(rows, LINEAR_UNKNOWNS);
+    let mut a = DMatrix::<f64>::zeros(rows, super::super::linear::LINEAR_UNKNOWNS);
     let mut y = nalgebra::DVector::<f64>::zeros(rows);
     for (k, t) in terms.iter().enumerate() {
         for i in 0..3 {
