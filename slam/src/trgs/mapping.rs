@@ -185,7 +185,8 @@ impl TrgsSlam {
             *dst = v as f32;
         }
         self.mapping_steps += 1;
-        if self.mapping_steps.is_multiple_of(self.config.mapping.refine_every) {
+        // Densification pauses while relocalising (the official `densifying` flag).
+        if self.mapping_steps.is_multiple_of(self.config.mapping.refine_every) && !self.relocalising {
             let reset = (self.config.ablation.opacity_reset && self.keyframes.len() >= self.config.warmup.opacity_reset)
                 .then_some(&self.view_diversity);
             let report = self.map.refine(&self.config.mapping, reset);

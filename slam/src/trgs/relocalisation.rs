@@ -3,8 +3,9 @@
 //! (y − o(t) − g(t)) is compared with the clean render by SSIM, and below the threshold
 //! (0.92) the whole state — Gaussians with their optimiser moments and ids, trajectory
 //! control points and their optimiser, FPN splines and theirs, biases, the step counter — is
-//! restored bit for bit and the keyframe dropped; tracking then resumes with the IMU loss
-//! weighted down until a keyframe maps well again.
+//! restored bit for bit, the keyframe kept (with its tracked pose, as the official code keeps
+//! it: later windows map it); tracking then resumes with the IMU loss weighted down and
+//! densification (split, prune, opacity reset) paused until a keyframe maps well again.
 //!
 //! SSIM (Wang et al. 2004) with a uniform 7 × 7 window (inside the image), C₁ = (0.01)²,
 //! C₂ = (0.03)² for intensities in [0, 1]; the mean over the windows.
