@@ -409,7 +409,7 @@ impl TrgsSlam {
                 // judged against it and their windows map it, so the map can grow into the
                 // view that failed. Dropping it made every following frame a keyframe whose
                 // mapping was undone, and on the 30 s medium walk the map never took the new
-                // view while the IMU prediction ran away (6.5 m/s, 200 frames lost); kept, the
+                // view while the IMU prediction ran away (6.5 m/s, 245 frames lost); kept, the
                 // same walk lost 128 frames and its SE(3) 10–20 s fell 86.6 → 44.8 cm
                 // (BENCHMARKS.md, TRGS-SLAM, "relocalisation as the official code").
                 self.restore(snapshot);
