@@ -4,9 +4,10 @@
 //! last two knot intervals left out: they are still being tracked). Its similarity (scale,
 //! gravity to −z) is applied to the control points and the map; the loss switches to
 //! gyroscope + accelerometer; the biases are taken; then `imu.second_stage_iterations` mapping
-//! steps over all keyframes (the official second stage). A degenerate motion, an implausible
-//! solution or one whose trajectory explains too little of the accelerometer
-//! (`imu.min_agreement_r2`) is recorded and the initialisation retried at the next frame.
+//! steps over all keyframes (the official second stage, at the means' former rate). A
+//! degenerate motion, an implausible solution or one whose trajectory explains too little of
+//! the accelerometer (`imu.min_agreement_r2`) is recorded and the initialisation retried at
+//! the next frame.
 
 use super::outputs::ImuEstimate;
 use super::{mapping::Target, TrgsSlam};
@@ -91,7 +92,14 @@ impl TrgsSlam {
                 let alignment = init.world_alignment();
                 let aligned = alignment.apply_to_spline(spline).map_err(super::tracking::invalid)?;
                 self.spline = Some(aligned);
+                // The map and the means' rate scale together (`TrgsMap::transform`), but the
+                // second stage, right after the alignment, runs at the former rate: at the
+                // scaled one its 400 steps over every keyframe took the outdoor walk's map
+                // (scale 10.7) out of the view and lost every frame after it; at the former
+                // rate none (BENCHMARKS.md, TRGS-SLAM, "the map's learning rate").
+                let former_rate = self.map.adam.rates.means;
                 self.map.transform(&alignment.rotation, alignment.scale);
+                let scaled_rate = std::mem::replace(&mut self.map.adam.rates.means, former_rate);
                 // The gate and the prior of the next frame read the median depth: in metres now.
                 self.median_depth *= alignment.scale;
                 for t in &mut self.tracked {
@@ -108,6 +116,7 @@ impl TrgsSlam {
                 let targets: Vec<Target> =
                     (0..self.keyframes.len()).map(|k| Target { keyframe: k, weight: 1.0, in_window: true }).collect();
                 self.map_targets(&targets, self.config.imu.second_stage_iterations)?;
+                self.map.adam.rates.means = scaled_rate;
                 self.estimates.estimates.push(ImuEstimate {
                     timestamp_ns,
                     scale: init.scale,
