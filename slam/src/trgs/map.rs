@@ -263,8 +263,8 @@ impl TrgsMap {
     /// official code keeps its map in the unscaled units and only the trajectory's positions
     /// in metres, so its Gaussians move at the same rate after the initialisation as before.
     /// Measured (BENCHMARKS.md, TRGS-SLAM, "the map's learning rate after the initialisation"):
-    /// the 5 s after it 25–40 % better on two seeds of the indoor walk; on the outdoor walk,
-    /// initialised late at scale 10.7, the frames after it are lost (the open regression).
+    /// the 5 s after it 25–40 % better on two seeds of the indoor walk; the initialisation's
+    /// second stage runs at the former rate (`imu_stage`: at this one it lost the outdoor walk).
     pub fn transform(&mut self, rotation: &nalgebra::Rotation3<f64>, scale: f64) {
         self.adam.rates.means *= scale;
         let q = UnitQuaternion::from_rotation_matrix(rotation);
