@@ -92,14 +92,7 @@ impl TrgsSlam {
                 let alignment = init.world_alignment();
                 let aligned = alignment.apply_to_spline(spline).map_err(super::tracking::invalid)?;
                 self.spline = Some(aligned);
-                // The map and the means' rate scale together (`TrgsMap::transform`), but the
-                // second stage, right after the alignment, runs at the former rate: at the
-                // scaled one its 400 steps over every keyframe took the outdoor walk's map
-                // (scale 10.7) out of the view and lost every frame after it; at the former
-                // rate none (BENCHMARKS.md, TRGS-SLAM, "the map's learning rate").
-                let former_rate = self.map.adam.rates.means;
                 self.map.transform(&alignment.rotation, alignment.scale);
-                let scaled_rate = std::mem::replace(&mut self.map.adam.rates.means, former_rate);
                 // The gate and the prior of the next frame read the median depth: in metres now.
                 self.median_depth *= alignment.scale;
                 for t in &mut self.tracked {
@@ -116,7 +109,13 @@ impl TrgsSlam {
                 let targets: Vec<Target> =
                     (0..self.keyframes.len()).map(|k| Target { keyframe: k, weight: 1.0, in_window: true }).collect();
                 self.map_targets(&targets, self.config.imu.second_stage_iterations)?;
-                self.map.adam.rates.means = scaled_rate;
+                // After the second stage the means' rate scales with the map, so a step stays
+                // the same share of the scene (the official map stays unscaled): the 5 s after
+                // the initialisation 25–40 % better on two seeds of the indoor walk. Scaled
+                // before the second stage, its 400 steps over every keyframe took the outdoor
+                // walk's map (scale 10.7) out of the view (BENCHMARKS.md, TRGS-SLAM, "the
+                // map's learning rate").
+                self.map.adam.rates.means *= alignment.scale;
                 self.estimates.estimates.push(ImuEstimate {
                     timestamp_ns,
                     scale: init.scale,

@@ -258,15 +258,9 @@ impl TrgsMap {
         report
     }
 
-    /// Applies w' = s·R_a·w to the map (the IMU initialisation's world alignment). The means'
-    /// learning rate is scaled with it, so a step stays the same share of the scene: the
-    /// official code keeps its map in the unscaled units and only the trajectory's positions
-    /// in metres, so its Gaussians move at the same rate after the initialisation as before.
-    /// Measured (BENCHMARKS.md, TRGS-SLAM, "the map's learning rate after the initialisation"):
-    /// the 5 s after it 25–40 % better on two seeds of the indoor walk; the initialisation's
-    /// second stage runs at the former rate (`imu_stage`: at this one it lost the outdoor walk).
+    /// Applies w' = s·R_a·w to the map (the IMU initialisation's world alignment; the caller
+    /// scales the means' learning rate with it once the second stage is done, `imu_stage`).
     pub fn transform(&mut self, rotation: &nalgebra::Rotation3<f64>, scale: f64) {
-        self.adam.rates.means *= scale;
         let q = UnitQuaternion::from_rotation_matrix(rotation);
         for (m, (s, r)) in self.map.means.iter_mut().zip(self.map.log_scales.iter_mut().zip(self.map.rotations.iter_mut())) {
             let p = rotation * Vector3::new(m[0] as f64, m[1] as f64, m[2] as f64) * scale;
@@ -430,7 +424,7 @@ mod tests {
     }
 
     #[test]
-    fn the_world_alignment_moves_the_map_and_scales_the_means_rate_with_it() {
+    fn the_world_alignment_moves_the_map_and_leaves_the_rates() {
         let k = intrinsics();
         let params = MappingParams::default();
         let mut m = TrgsMap::new(&params);
@@ -445,14 +439,8 @@ mod tests {
             assert!((Vector3::new(a as f64, b as f64, c as f64) - expected).norm() < 1e-5);
             assert!((m.map.log_scales[g][1] - before.map.log_scales[g][1] - 4f32.ln()).abs() < 1e-6);
         }
-        // A step of the means is the same share of the (4× larger) scene; the other rates
-        // are of dimensionless parameters.
         let (r, r0) = (m.adam.rates, before.adam.rates);
-        assert!((r.means - 4.0 * r0.means).abs() < 1e-15 && r.means > 0.0);
-        assert_eq!(
-            (r.log_scales, r.rotations, r.opacity_logits, r.intensities),
-            (r0.log_scales, r0.rotations, r0.opacity_logits, r0.intensities)
-        );
+        assert_eq!(r, r0);
     }
 
     #[test]
