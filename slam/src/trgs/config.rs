@@ -183,7 +183,10 @@ pub struct TrackingParams {
     /// After the IMU initialisation, the accelerometer prediction's start velocity from the
     /// tracked positions this far apart and the accelerometer between them, s (0: the spline's
     /// derivative at the last tracked frame; see `super::prediction`). Off: 0.2 s did not
-    /// change the speed-up after the initialisation on the 30 s indoor walk (BENCHMARKS.md).
+    /// change the speed-up after the initialisation on the 30 s indoor walk, and though it
+    /// removes the derivative's growth between mappings (16 % a frame) it neither prevents the
+    /// runaway at the walk's loop closure nor lowers its error (BENCHMARKS.md, "the loss at
+    /// 24–28 s").
     pub imu_velocity_baseline_s: f64,
 }
 
