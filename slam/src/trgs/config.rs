@@ -184,9 +184,9 @@ pub struct TrackingParams {
     /// tracked positions this far apart and the accelerometer between them, s (0: the spline's
     /// derivative at the last tracked frame; see `super::prediction`). Off: 0.2 s did not
     /// change the speed-up after the initialisation on the 30 s indoor walk, and though it
-    /// removes the derivative's growth between mappings (16 % a frame) it neither prevents the
-    /// runaway at the walk's loop closure nor lowers its error (BENCHMARKS.md, "the loss at
-    /// 24–28 s").
+    /// removes the derivative's growth between mappings (16 % a frame), the 30 s walks still run
+    /// away at their loop closure, one worse and one about the same (0–30 s 2.97 / 1.79 m
+    /// against 1.50 / 1.90 m; BENCHMARKS.md, "the loss at 24–28 s").
     pub imu_velocity_baseline_s: f64,
 }
 
